@@ -1,0 +1,1 @@
+"""Agents, training scripts, the comparison runner and the `lcd` command line."""

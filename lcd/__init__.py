@@ -1,0 +1,1 @@
+"""Lifelong change detection: the domain (simulator, detector, knowledge base, filter, synthesis, metrics)."""

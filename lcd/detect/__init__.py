@@ -1,0 +1,1 @@
+"""Change detector: Siamese CSCD-style network, training and feature cache."""

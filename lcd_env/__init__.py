@@ -1,0 +1,1 @@
+"""Gymnasium framing of the lifelong change detection loop."""
