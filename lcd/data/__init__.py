@@ -1,0 +1,1 @@
+"""Frame, round and dataset types; the folder dataset format."""
