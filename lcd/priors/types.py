@@ -34,7 +34,9 @@ class ObjectPrior:
 
     def __post_init__(self) -> None:
         if self.rgb.ndim != 3 or self.rgb.shape[2] != 3 or self.rgb.dtype != np.uint8:
-            raise ValueError(f"ObjectPrior.rgb must be (h, w, 3) uint8, got {self.rgb.shape} {self.rgb.dtype}")
+            raise ValueError(
+                f"ObjectPrior.rgb must be (h, w, 3) uint8, got {self.rgb.shape} {self.rgb.dtype}"
+            )
         if self.mask.shape != self.rgb.shape[:2] or self.mask.dtype != np.bool_:
             raise ValueError(
                 f"ObjectPrior.mask must be (h, w) bool matching rgb {self.rgb.shape[:2]}, "
