@@ -126,7 +126,10 @@ def _instance_mask(coco, ann: dict[str, Any], info: dict[str, Any], where: str) 
             f"{where}: RLE size {segm['size']} differs from the image's "
             f"[{info['height']}, {info['width']}]"
         )
-    return coco.annToMask(ann).astype(bool)
+    with warnings.catch_warnings():
+        # pycocotools' Cython decode trips a numpy 2 copy-keyword deprecation; harmless here.
+        warnings.filterwarnings("ignore", "__array__ implementation", DeprecationWarning)
+        return coco.annToMask(ann).astype(bool)
 
 
 class _ImageCache:
