@@ -1,0 +1,405 @@
+"""Live-to-reference registration with classic OpenCV methods.
+
+The paper pre-aligns every live image to its reference image (with PDC-Net);
+this module does it with keypoints, ECC or dense optical flow:
+
+- ``"homography"``: ORB keypoints, Lowe's ratio test and a USAC (RANSAC-family)
+  homography with a fixed sampling seed, gated on the inlier count and ratio
+  and on a sanity check of the warp (corner shifts, area change, convexity).
+  Falls back to ECC, then to the identity.
+- ``"ecc"``: ``cv2.findTransformECC`` (affine or homography motion), coarse to
+  fine over a small pyramid, gated on its correlation and the same sanity
+  check. Falls back to the identity.
+- ``"flow"``: the ``"homography"`` chain, then a dense DIS optical flow
+  refinement. Beware that dense flow may partly explain away a new object.
+- ``"none"``: the live image as it is.
+
+``Alignment.method`` says what actually produced the result (``"homography"``,
+``"ecc"``, ``"flow"``, ``"identity"`` after every fallback failed, or
+``"none"``), and ``Alignment.notes`` why earlier stages were rejected. Small
+images (64x48) have too few keypoints; there ECC or the identity takes over.
+
+Homographies map live pixel coordinates to reference pixel coordinates
+(``ref(H @ x) ~ live(x)``). Every step is deterministic: the same inputs give
+the same output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["METHODS", "AlignConfig", "Alignment", "align"]
+
+METHODS = ("homography", "ecc", "flow", "none")
+
+
+@dataclass(frozen=True)
+class AlignConfig:
+    """Parameters of registration, its gates and its fallbacks."""
+
+    orb_features: int = 1000  # keypoints per image
+    detect_min_side: int = 240  # pixels; smaller images are upsampled for keypoint detection
+    ratio: float = 0.8  # Lowe's ratio test threshold
+    ransac_px: float = 3.0  # pixels; inlier reprojection threshold at the image's own scale
+    ransac_iterations: int = 2000  # USAC iterations
+    seed: int = 0  # USAC sampling seed (fixed, so results are reproducible)
+    min_inliers: int = 10  # keypoint matches a homography must explain
+    min_inlier_ratio: float = 0.3  # inliers / ratio-test matches
+    max_corner_shift: float = 0.25  # fraction of the image diagonal an image corner may move
+    max_area_change: float = 1.5  # the warped image area may change by at most this factor
+    ecc_motion: str = "homography"  # "affine" or "homography"
+    ecc_levels: int = 3  # pyramid levels (coarsest side stays >= 16 pixels)
+    ecc_iterations: int = 50  # per pyramid level
+    ecc_eps: float = 1e-4  # convergence threshold on the warp update
+    ecc_min_correlation: float = 0.6  # ECC's enhanced correlation coefficient gate
+    flow_preset: str = "medium"  # DIS preset: "ultrafast", "fast" or "medium"
+    polish: bool = True  # refine a keypoint homography with full-resolution ECC
+    fallback: bool = True  # on failure try the next method; False: identity at once
+
+    def __post_init__(self) -> None:
+        if self.ecc_motion not in ("affine", "homography"):
+            raise ValueError(
+                f"ecc_motion must be 'affine' or 'homography', got {self.ecc_motion!r}"
+            )
+        if self.flow_preset not in _DIS_PRESETS:
+            raise ValueError(
+                f"flow_preset must be one of {tuple(_DIS_PRESETS)}, got {self.flow_preset!r}"
+            )
+        if not 0.0 < self.ratio <= 1.0:
+            raise ValueError(f"ratio must be in (0, 1], got {self.ratio}")
+        if not 0.0 <= self.min_inlier_ratio <= 1.0:
+            raise ValueError(f"min_inlier_ratio must be in [0, 1], got {self.min_inlier_ratio}")
+        if self.max_area_change < 1.0:
+            raise ValueError(f"max_area_change must be >= 1, got {self.max_area_change}")
+        for name in (
+            "orb_features",
+            "min_inliers",
+            "ecc_levels",
+            "ecc_iterations",
+            "ransac_iterations",
+        ):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+
+_DIS_PRESETS = {
+    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """The live image registered to the reference, and how well.
+
+    Attributes:
+        warped: (H, W, 3) uint8 live image in the reference's frame.
+        valid: (H, W) bool, False where the warp sampled outside the live image.
+        homography: (3, 3) float64 live-to-reference map; the identity for
+            ``"identity"`` and ``"none"``; None for ``"flow"``.
+        method: the method that produced ``warped`` (see module docstring).
+        inlier_ratio: keypoint inliers / ratio-test matches, 0.0 where the
+            keypoint stage did not produce the result.
+        residual: mean absolute difference (0..255, mean over channels) between
+            ``ref`` and ``warped`` over valid pixels; 0.0 if none is valid.
+        residual_map: (H, W) float32 per-pixel absolute difference (mean over
+            channels), 0 on invalid pixels; a candidate feature for later stages.
+        flow: (H, W, 2) float32 displacement (dx, dy) for ``"flow"``:
+            ``warped(x) = live(x + flow(x))``; None otherwise.
+        notes: why earlier stages were rejected, in the order tried.
+    """
+
+    warped: np.ndarray
+    valid: np.ndarray
+    homography: np.ndarray | None
+    method: str
+    inlier_ratio: float
+    residual: float
+    residual_map: np.ndarray
+    flow: np.ndarray | None = None
+    notes: tuple[str, ...] = ()
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _check_images(ref: np.ndarray, live: np.ndarray) -> None:
+    for name, img in (("ref", ref), ("live", live)):
+        if not isinstance(img, np.ndarray) or img.dtype != np.uint8:
+            raise ValueError(
+                f"{name} must be a uint8 array, got {getattr(img, 'dtype', type(img))}"
+            )
+        if img.ndim != 3 or img.shape[2] != 3:
+            raise ValueError(f"{name} must be (H, W, 3), got {img.shape}")
+    if ref.shape != live.shape:
+        raise ValueError(f"ref and live must have the same size, got {ref.shape} and {live.shape}")
+
+
+def _grey(img: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+
+
+def _corners(height: int, width: int) -> np.ndarray:
+    return np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]], np.float64)
+
+
+def _sane(h: np.ndarray, height: int, width: int, config: AlignConfig) -> str | None:
+    """None if ``h`` is a plausible live-to-reference warp, else why not."""
+    if not np.all(np.isfinite(h)) or abs(h[2, 2]) < 1e-12:
+        return "degenerate matrix"
+    corners = _corners(height, width)
+    moved = cv2.perspectiveTransform(corners[None], h)[0]
+    shift = float(np.linalg.norm(moved - corners, axis=1).max())
+    if shift > config.max_corner_shift * np.hypot(height, width):
+        return f"corner moves {shift:.1f} px"
+    if not cv2.isContourConvex(moved.astype(np.float32)):
+        return "warp folds the image"
+    area = abs(cv2.contourArea(moved.astype(np.float32))) / float((height - 1) * (width - 1))
+    if not 1.0 / config.max_area_change <= area <= config.max_area_change:
+        return f"area changes by {area:.2f}"
+    return None
+
+
+def _warp_homography(live: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    height, width = live.shape[:2]
+    warped = cv2.warpPerspective(
+        live, h, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+    )
+    ones = np.full((height, width), 255, np.uint8)
+    covered = cv2.warpPerspective(
+        ones, h, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+    )
+    return warped, covered == 255
+
+
+def _finish(
+    ref: np.ndarray,
+    warped: np.ndarray,
+    valid: np.ndarray,
+    h: np.ndarray | None,
+    method: str,
+    notes: list[str],
+    inlier_ratio: float = 0.0,
+    flow: np.ndarray | None = None,
+) -> Alignment:
+    diff = np.abs(ref.astype(np.int16) - warped.astype(np.int16)).mean(axis=2, dtype=np.float32)
+    diff[~valid] = 0.0
+    residual = float(diff[valid].mean()) if valid.any() else 0.0
+    return Alignment(
+        warped, valid, h, method, float(inlier_ratio), residual, diff, flow, tuple(notes)
+    )
+
+
+# ----------------------------------------------------------------------------- keypoints
+
+
+def _keypoint_homography(
+    ref: np.ndarray, live: np.ndarray, config: AlignConfig
+) -> tuple[np.ndarray | None, float, str]:
+    """(homography or None, inlier ratio, reason when None)."""
+    height, width = ref.shape[:2]
+    scale = max(1.0, config.detect_min_side / min(height, width))
+    g_ref, g_live = _grey(ref), _grey(live)
+    if scale > 1.0:
+        size = (round(width * scale), round(height * scale))
+        g_ref = cv2.resize(g_ref, size, interpolation=cv2.INTER_CUBIC)
+        g_live = cv2.resize(g_live, size, interpolation=cv2.INTER_CUBIC)
+    orb = cv2.ORB_create(nfeatures=config.orb_features)
+    kp_ref, des_ref = orb.detectAndCompute(g_ref, None)
+    kp_live, des_live = orb.detectAndCompute(g_live, None)
+    if des_ref is None or des_live is None or len(kp_ref) < 2 or len(kp_live) < 2:
+        return None, 0.0, "too few keypoints"
+    pairs = cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(des_live, des_ref, k=2)
+    good = [p[0] for p in pairs if len(p) == 2 and p[0].distance < config.ratio * p[1].distance]
+    if len(good) < max(config.min_inliers, 4):
+        return None, 0.0, f"{len(good)} matches < {max(config.min_inliers, 4)}"
+    src = np.float32([kp_live[m.queryIdx].pt for m in good]) / scale
+    dst = np.float32([kp_ref[m.trainIdx].pt for m in good]) / scale
+    params = cv2.UsacParams()
+    params.threshold = config.ransac_px
+    params.maxIterations = config.ransac_iterations
+    params.randomGeneratorState = config.seed
+    params.isParallel = False
+    try:
+        h, mask = cv2.findHomography(src, dst, params)
+    except cv2.error as exc:
+        return None, 0.0, f"homography estimation failed ({exc.code})"
+    if h is None or mask is None:
+        return None, 0.0, "no homography found"
+    inliers = int(mask.sum())
+    ratio = inliers / len(good)
+    if inliers < config.min_inliers or ratio < config.min_inlier_ratio:
+        return None, ratio, f"{inliers} inliers ({ratio:.2f} of matches)"
+    reason = _sane(h / h[2, 2], height, width, config)
+    if reason:
+        return None, ratio, f"implausible homography: {reason}"
+    return h / h[2, 2], ratio, ""
+
+
+# ----------------------------------------------------------------------------- ECC
+
+
+def _ecc_levels(height: int, width: int, wanted: int) -> int:
+    levels = 1
+    while levels < wanted and min(height, width) >> levels >= 16:
+        levels += 1
+    return levels
+
+
+def _ecc_homography(
+    ref: np.ndarray,
+    live: np.ndarray,
+    config: AlignConfig,
+    init: np.ndarray | None = None,
+    motion_name: str | None = None,
+    levels: int | None = None,
+) -> tuple[np.ndarray | None, str]:
+    """Live-to-reference homography from a coarse-to-fine ECC, or None and why.
+
+    Args:
+        ref: reference image.
+        live: live image.
+        config: gates and iteration limits.
+        init: optional live-to-reference starting homography (identity if None).
+        motion_name: "affine" or "homography"; ``config.ecc_motion`` if None.
+        levels: pyramid levels; ``config.ecc_levels`` (capped by image size) if None.
+    """
+    height, width = ref.shape[:2]
+    levels = _ecc_levels(height, width, config.ecc_levels if levels is None else levels)
+    motion_name = config.ecc_motion if motion_name is None else motion_name
+    motion = cv2.MOTION_AFFINE if motion_name == "affine" else cv2.MOTION_HOMOGRAPHY
+    # ECC estimates the reference -> live map
+    warp = np.eye(3, dtype=np.float32) if init is None else np.linalg.inv(init).astype(np.float32)
+    warp /= warp[2, 2]
+    pyr_ref, pyr_live = [_grey(ref)], [_grey(live)]
+    for _ in range(levels - 1):
+        pyr_ref.append(cv2.pyrDown(pyr_ref[-1]))
+        pyr_live.append(cv2.pyrDown(pyr_live[-1]))
+    criteria = (
+        cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS,
+        config.ecc_iterations,
+        config.ecc_eps,
+    )
+    rho = 0.0
+    for level in range(levels - 1, -1, -1):
+        down = np.diag([2.0**-level, 2.0**-level, 1.0]).astype(np.float32)
+        up = np.diag([2.0**level, 2.0**level, 1.0]).astype(np.float32)
+        guess = down @ warp @ up
+        guess = guess[:2] if motion == cv2.MOTION_AFFINE else guess
+        try:
+            rho, found = cv2.findTransformECC(
+                pyr_ref[level], pyr_live[level], guess.copy(), motion, criteria, None, 3
+            )
+        except cv2.error:
+            return None, f"ECC did not converge at level {level}"
+        found = np.vstack([found, [0, 0, 1]]) if found.shape[0] == 2 else found
+        warp = (up @ found @ down).astype(np.float32)
+    if not np.isfinite(rho) or rho < config.ecc_min_correlation:
+        return None, f"ECC correlation {rho:.2f} < {config.ecc_min_correlation}"
+    try:
+        h = np.linalg.inv(warp.astype(np.float64))
+    except np.linalg.LinAlgError:
+        return None, "ECC warp is singular"
+    h = h / h[2, 2]
+    reason = _sane(h, height, width, config)
+    if reason:
+        return None, f"implausible ECC warp: {reason}"
+    return h, ""
+
+
+def _polish(ref: np.ndarray, live: np.ndarray, h: np.ndarray, config: AlignConfig) -> np.ndarray:
+    """A keypoint homography refined by full-resolution ECC, kept if within 2 x ransac_px."""
+    height, width = ref.shape[:2]
+    refined, _ = _ecc_homography(ref, live, config, init=h, motion_name="homography", levels=1)
+    if refined is None:
+        return h
+    corners = _corners(height, width)[None]
+    moved = cv2.perspectiveTransform(corners, refined) - cv2.perspectiveTransform(corners, h)
+    if float(np.linalg.norm(moved[0], axis=1).max()) > 2.0 * config.ransac_px:
+        return h
+    return refined
+
+
+# ----------------------------------------------------------------------------- flow
+
+
+def _flow_refine(
+    ref: np.ndarray, live: np.ndarray, h: np.ndarray, config: AlignConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dense DIS refinement after the global warp ``h``: (warped, valid, displacement)."""
+    height, width = ref.shape[:2]
+    globally, _ = _warp_homography(live, h)
+    dis = cv2.DISOpticalFlow_create(_DIS_PRESETS[config.flow_preset])
+    step = dis.calc(_grey(ref), _grey(globally), None)  # ref(x) ~ globally(x + step(x))
+    ys, xs = np.mgrid[0:height, 0:width].astype(np.float32)
+    pts = np.dstack([xs + step[..., 0], ys + step[..., 1]]).reshape(1, -1, 2)
+    src = cv2.perspectiveTransform(pts.astype(np.float64), np.linalg.inv(h))[0]
+    map_x = src[:, 0].reshape(height, width).astype(np.float32)
+    map_y = src[:, 1].reshape(height, width).astype(np.float32)
+    warped = cv2.remap(live, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    valid = (map_x >= 0) & (map_x <= width - 1) & (map_y >= 0) & (map_y <= height - 1)
+    displacement = np.dstack([map_x - xs, map_y - ys]).astype(np.float32)
+    return warped, valid, displacement
+
+
+# ----------------------------------------------------------------------------- public API
+
+
+def align(
+    ref: np.ndarray,
+    live: np.ndarray,
+    method: str = "homography",
+    config: AlignConfig = AlignConfig(),  # noqa: B008 (frozen, immutable)
+) -> Alignment:
+    """Register ``live`` to ``ref``.
+
+    Args:
+        ref: (H, W, 3) uint8 reference image.
+        live: (H, W, 3) uint8 live image of the same size.
+        method: "homography", "ecc", "flow" or "none" (see module docstring).
+        config: gates, fallbacks and method parameters.
+
+    Returns:
+        The ``Alignment``; its ``method`` names the stage that produced it.
+
+    Raises:
+        ValueError: on an unknown method, a non-uint8 or non-(H, W, 3) image,
+            or images of different sizes.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    _check_images(ref, live)
+    height, width = ref.shape[:2]
+    all_valid = np.ones((height, width), dtype=bool)
+    if method == "none":
+        return _finish(ref, live.copy(), all_valid, np.eye(3), "none", [])
+    notes: list[str] = []
+    h: np.ndarray | None = None
+    used, ratio = "identity", 0.0
+    if method in ("homography", "flow"):
+        h, ratio, reason = _keypoint_homography(ref, live, config)
+        used = "homography"
+        if h is None:
+            notes.append(f"homography: {reason}")
+            ratio = 0.0
+        elif config.polish:
+            h = _polish(ref, live, h, config)
+    if h is None and (method == "ecc" or config.fallback):
+        h, reason = _ecc_homography(ref, live, config)
+        used = "ecc"
+        if h is None:
+            notes.append(f"ecc: {reason}")
+    if h is None:
+        h, used = np.eye(3), "identity"
+    if method == "flow":
+        warped, valid, displacement = _flow_refine(ref, live, h, config)
+        notes.append(f"flow refined a global {used} warp")
+        return _finish(ref, warped, valid, None, "flow", notes, ratio, displacement)
+    if used == "identity":
+        return _finish(ref, live.copy(), all_valid, h, used, notes)
+    warped, valid = _warp_homography(live, h)
+    return _finish(ref, warped, valid, h, used, notes, ratio)
