@@ -135,7 +135,9 @@ def _as_background_list(backgrounds: Backgrounds) -> list[np.ndarray]:
     for i, bg in enumerate(items):
         _check_background(bg, f"backgrounds[{i}]")
         if bg.shape != items[0].shape:
-            raise ValueError(f"backgrounds must share one size, got {items[0].shape} and {bg.shape} at {i}")
+            raise ValueError(
+                f"backgrounds must share one size, got {items[0].shape} and {bg.shape} at {i}"
+            )
     return items
 
 
@@ -266,7 +268,9 @@ def _paste_objects(
 # ----------------------------------------------------------------------------- live jitter
 
 
-def _jitter_matrix(rng: np.random.Generator, config: SynthConfig, height: int, width: int) -> np.ndarray:
+def _jitter_matrix(
+    rng: np.random.Generator, config: SynthConfig, height: int, width: int
+) -> np.ndarray:
     """A 2x3 affine: rotation and scale about the image centre, then a shift."""
     dx, dy = rng.uniform(-config.shift_px, config.shift_px, size=2)
     angle = rng.uniform(-config.jitter_rotation_deg, config.jitter_rotation_deg)
@@ -282,9 +286,13 @@ def _warp_live(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     height, width = alpha.shape
     size = (width, height)
-    live = cv2.warpAffine(live, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+    live = cv2.warpAffine(
+        live, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101
+    )
     if alpha.any():
-        alpha = cv2.warpAffine(alpha, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        alpha = cv2.warpAffine(
+            alpha, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+        )
     ones = np.full((height, width), 255, dtype=np.uint8)
     defined = cv2.warpAffine(
         ones, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0
@@ -343,7 +351,8 @@ def _synthesize(
     """(live, change, valid) of ``synthesize_pair``, without input checks."""
     height, width = background.shape[:2]
     negative = bool(rng.random() < config.negative_prob)
-    count = 0 if negative else int(rng.integers(config.objects_per_pair[0], config.objects_per_pair[1] + 1))
+    low, high = config.objects_per_pair
+    count = 0 if negative else int(rng.integers(low, high + 1))
     live, alpha = _paste_objects(background, priors, rng, config, count)
     valid = np.ones((height, width), dtype=bool)
     matrix = _jitter_matrix(rng, config, height, width)
