@@ -1,0 +1,126 @@
+"""The embedded generic object bank: the nine categories, rendered by the project itself.
+
+So that everything runs on a fresh machine without downloading COCO, each
+generic prior is a procedural object (:mod:`lcd.priors.objects`) rendered in
+a pybullet studio (:mod:`lcd.priors.studio`): random shape, colours, textures and
+viewpoint, bright frontal light, neutral background, exact mask from the
+segmentation buffer. Like COCO for the paper, this look is out of the
+workspaces' domain on purpose.
+
+``build_generic_bank`` is deterministic: the same generator state gives
+byte-identical priors. ``generic_bank`` keys an in-process cache by
+``(n_per_category, seed, size, categories)``; its arrays are read-only.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+
+from lcd.priors.categories import GENERIC_CATEGORIES, check_categories
+from lcd.priors.objects import build_object
+from lcd.priors.studio import StudioConfig, StudioRenderer
+from lcd.priors.types import ObjectPrior
+from lcd.seeding import child_rng
+
+__all__ = ["build_generic_bank", "contact_sheet", "generic_bank"]
+
+
+def build_generic_bank(
+    n_per_category: int,
+    rng: np.random.Generator,
+    size: int = 128,
+    categories: Sequence[str] = GENERIC_CATEGORIES,
+    studio: StudioConfig | None = None,
+) -> list[ObjectPrior]:
+    """Render ``n_per_category`` generic priors of each category.
+
+    Args:
+        n_per_category: priors per category (>= 1).
+        rng: draws every shape, colour, texture and viewpoint, in a fixed order.
+        size: side of the square render (pixels); each crop is at most this big.
+        categories: which of the nine generic categories, in output order.
+        studio: camera and light; its ``size`` is replaced by ``size``.
+
+    Returns:
+        ``len(categories) * n_per_category`` priors (``source="generic"``), grouped by
+        category; ``meta`` holds the index, the viewpoint (degrees) and the render time.
+    """
+    if not isinstance(n_per_category, (int, np.integer)) or n_per_category < 1:
+        raise ValueError(f"n_per_category must be an int >= 1, got {n_per_category!r}")
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+    names = check_categories(list(categories), GENERIC_CATEGORIES)
+    base = studio or StudioConfig()
+    config = StudioConfig(**{**base.__dict__, "size": int(size)})
+    priors: list[ObjectPrior] = []
+    with StudioRenderer(config) as renderer:
+        for name in names:
+            for index in range(n_per_category):
+                start = time.perf_counter()
+                rgb, mask, view = renderer.render(build_object(name, rng), rng)
+                meta = {"index": index, **view, "render_s": time.perf_counter() - start}
+                priors.append(ObjectPrior(rgb, mask, name, "generic", None, meta))
+    return priors
+
+
+@functools.lru_cache(maxsize=8)
+def _cached(n: int, seed: int, size: int, categories: tuple[str, ...]) -> tuple[ObjectPrior, ...]:
+    priors = build_generic_bank(n, child_rng(seed, "generic_bank"), size, categories)
+    for prior in priors:
+        prior.rgb.flags.writeable = False
+        prior.mask.flags.writeable = False
+    return tuple(priors)
+
+
+def generic_bank(
+    n_per_category: int,
+    seed: int,
+    size: int = 128,
+    categories: Sequence[str] = GENERIC_CATEGORIES,
+) -> list[ObjectPrior]:
+    """:func:`build_generic_bank` with ``child_rng(seed, "generic_bank")``, cached in process.
+
+    Calls with the same arguments share one rendering; the priors' arrays are read-only
+    (copy before editing).
+    """
+    return list(_cached(int(n_per_category), int(seed), int(size), tuple(categories)))
+
+
+def contact_sheet(
+    priors: Sequence[ObjectPrior], columns: int, cell: int = 96, show_mask: bool = True
+) -> np.ndarray:
+    """Tile priors into one RGB image; each cell shows the crop, then (optionally) its mask.
+
+    Args:
+        priors: the priors, tiled row by row.
+        columns: priors per row.
+        cell: side of a square cell (pixels); crops are scaled to fit, keeping aspect.
+        show_mask: put each prior's mask (white on black) beside its crop.
+
+    Returns:
+        (rows * cell, columns * cell * (2 if show_mask else 1), 3) uint8.
+    """
+    if not priors or columns < 1:
+        raise ValueError("contact_sheet needs at least one prior and columns >= 1")
+    rows = -(-len(priors) // columns)
+    per = 2 if show_mask else 1
+    sheet = np.full((rows * cell, columns * cell * per, 3), 255, np.uint8)
+    for i, prior in enumerate(priors):
+        h, w = prior.mask.shape
+        scale = (cell - 4) / max(h, w)
+        dsize = (max(1, round(w * scale)), max(1, round(h * scale)))
+        tiles = [cv2.resize(prior.rgb, dsize, interpolation=cv2.INTER_AREA)]
+        if show_mask:
+            m = cv2.resize(prior.mask.astype(np.uint8) * 255, dsize, cv2.INTER_NEAREST)
+            tiles.append(np.repeat(m[:, :, None], 3, axis=2))
+        r, c = divmod(i, columns)
+        for k, tile in enumerate(tiles):
+            y = r * cell + (cell - tile.shape[0]) // 2
+            x = (c * per + k) * cell + (cell - tile.shape[1]) // 2
+            sheet[y : y + tile.shape[0], x : x + tile.shape[1]] = tile
+    return sheet

@@ -1,0 +1,195 @@
+"""A pybullet studio: renders one procedural object under bright frontal light.
+
+Its own ``p.DIRECT`` client (every call passes ``physicsClientId``), the CPU
+tiny renderer, no shadows, a neutral grey background: a deliberately clean,
+out-of-domain look, as COCO is out of domain for the indoor workspaces. The
+segmentation buffer gives the exact mask; rendering at ``supersample`` times
+the size and averaging down anti-aliases the crop (a pixel is in the mask when
+at least half of its sub-pixels are).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from lcd.priors.parts import Part, bounding_sphere
+
+__all__ = ["StudioConfig", "StudioRenderer"]
+
+
+@dataclass(frozen=True)
+class StudioConfig:
+    """Camera and light of the studio."""
+
+    size: int = 96
+    """Side of the square render (pixels) before cropping to the object."""
+    supersample: int = 2
+    """Render at this many times ``size`` and average down (1: off)."""
+    fov: float = 35.0
+    """Vertical field of view (degrees)."""
+    fill: tuple[float, float] = (0.6, 0.9)
+    """Range of the frame's half-height the object's bounding sphere fills (fraction)."""
+    elevation: tuple[float, float] = (15.0, 75.0)
+    """Range of camera elevation above the object's horizontal plane (degrees)."""
+    roll: float = 25.0
+    """Largest in-plane camera roll either way (degrees)."""
+    background: tuple[int, int, int] = (236, 236, 236)
+    """Uniform neutral background colour of the crop (RGB)."""
+    ambient: float = 0.55
+    diffuse: float = 0.6
+    specular: float = 0.3
+    """Light coefficients of the tiny renderer (bright, flat studio look)."""
+    margin: int = 2
+    """Background pixels kept around the mask's box in the crop (pixels)."""
+
+    def __post_init__(self) -> None:
+        if self.size < 8 or self.supersample < 1:
+            raise ValueError(f"size must be >= 8 and supersample >= 1, got {self}")
+        if not 0 < self.fill[0] <= self.fill[1] <= 1:
+            raise ValueError(f"fill must satisfy 0 < low <= high <= 1, got {self.fill}")
+        if not 0 <= self.elevation[0] <= self.elevation[1] < 90:
+            raise ValueError(f"elevation must lie in [0, 90) degrees, got {self.elevation}")
+
+
+def _bullet():
+    import pybullet
+
+    return pybullet
+
+
+class StudioRenderer:
+    """Renders objects made of :class:`Part` s; use as a context manager or call :meth:`close`."""
+
+    def __init__(self, config: StudioConfig | None = None) -> None:
+        self.config = config or StudioConfig()
+        self._p = _bullet()
+        self._client = self._p.connect(self._p.DIRECT)
+        self._tmp = tempfile.TemporaryDirectory(prefix="lcd-studio-")
+        self._textures = 0
+
+    def __enter__(self) -> StudioRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect the pybullet client and remove the texture files."""
+        if self._client is not None:
+            self._p.disconnect(physicsClientId=self._client)
+            self._client = None
+            self._tmp.cleanup()
+
+    def _texture(self, image: np.ndarray) -> int:
+        path = Path(self._tmp.name) / f"t{self._textures}.png"
+        self._textures += 1
+        cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        return self._p.loadTexture(str(path), physicsClientId=self._client)
+
+    def _add(self, part: Part) -> None:
+        p, cid = self._p, self._client
+        common: dict[str, Any] = {"rgbaColor": list(part.rgba), "physicsClientId": cid}
+        if part.kind == "sphere":
+            shape = p.createVisualShape(p.GEOM_SPHERE, radius=part.radius, **common)
+        elif part.kind == "box":
+            shape = p.createVisualShape(p.GEOM_BOX, halfExtents=list(part.half_extents), **common)
+        elif part.kind in ("cylinder", "capsule"):
+            kind = p.GEOM_CYLINDER if part.kind == "cylinder" else p.GEOM_CAPSULE
+            shape = p.createVisualShape(kind, radius=part.radius, length=part.length, **common)
+        else:
+            m = part.mesh
+            assert m is not None
+            shape = p.createVisualShape(
+                p.GEOM_MESH, vertices=m.vertices.tolist(), indices=m.indices.tolist(),
+                normals=m.normals.tolist(), uvs=m.uvs.tolist(), **common,
+            )  # fmt: skip
+        body = p.createMultiBody(
+            baseVisualShapeIndex=shape, basePosition=list(part.position),
+            baseOrientation=list(part.orientation), physicsClientId=cid,
+        )  # fmt: skip
+        if part.texture is not None:
+            p.changeVisualShape(body, -1, textureUniqueId=self._texture(part.texture),
+                                rgbaColor=list(part.rgba), physicsClientId=cid)  # fmt: skip
+
+    def _camera(self, parts: list[Part], rng: np.random.Generator) -> dict[str, Any]:
+        cfg = self.config
+        centre, radius = bounding_sphere(parts)
+        azimuth = rng.uniform(0.0, 2 * np.pi)
+        elevation = np.deg2rad(rng.uniform(*cfg.elevation))
+        roll = np.deg2rad(rng.uniform(-cfg.roll, cfg.roll))
+        fill = rng.uniform(*cfg.fill)
+        direction = np.array(
+            [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+             np.sin(elevation)]
+        )  # fmt: skip
+        distance = radius / (np.sin(np.deg2rad(cfg.fov) / 2) * fill)
+        # The up vector: world z made orthogonal to the view, then rolled about it.
+        up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
+        up /= np.linalg.norm(up)
+        side = np.cross(direction, up)
+        up = np.cos(roll) * up + np.sin(roll) * side
+        light = direction + rng.uniform(-0.3, 0.3, 3) + np.array([0.0, 0.0, 0.3])
+        return {
+            "eye": centre + distance * direction, "target": centre, "up": up, "light": light,
+            "azimuth_deg": float(np.rad2deg(azimuth)), "elevation_deg": float(np.rad2deg(elevation)),
+            "roll_deg": float(np.rad2deg(roll)), "near": max(distance - radius * 1.5, 1e-3),
+            "far": distance + radius * 1.5,
+        }  # fmt: skip
+
+    def render(
+        self, parts: list[Part], rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        """Render ``parts`` from a random viewpoint.
+
+        Args:
+            parts: the object, in its own frame.
+            rng: draws the viewpoint, roll, framing and light jitter.
+
+        Returns:
+            ``(rgb, mask, view)``: the (h, w, 3) uint8 crop around the object on the
+            neutral background, its (h, w) bool mask, and the viewpoint drawn (degrees).
+
+        Raises:
+            RuntimeError: if the renderer is closed or the object is not in view.
+        """
+        if self._client is None:
+            raise RuntimeError("StudioRenderer is closed")
+        p, cid, cfg = self._p, self._client, self.config
+        p.resetSimulation(physicsClientId=cid)
+        for part in parts:
+            self._add(part)
+        cam = self._camera(parts, rng)
+        side = cfg.size * cfg.supersample
+        view = p.computeViewMatrix(cam["eye"].tolist(), cam["target"].tolist(), cam["up"].tolist())
+        proj = p.computeProjectionMatrixFOV(cfg.fov, 1.0, cam["near"], cam["far"])
+        _, _, rgba, _, seg = p.getCameraImage(
+            side, side, view, proj, renderer=p.ER_TINY_RENDERER, shadow=0,
+            lightDirection=cam["light"].tolist(), lightColor=[1.0, 1.0, 1.0],
+            lightAmbientCoeff=cfg.ambient, lightDiffuseCoeff=cfg.diffuse,
+            lightSpecularCoeff=cfg.specular, physicsClientId=cid,
+        )  # fmt: skip
+        rgb = np.asarray(rgba, np.uint8).reshape(side, side, 4)[:, :, :3].astype(np.float32)
+        cover = (np.asarray(seg).reshape(side, side) >= 0).astype(np.float32)
+        rgb[cover == 0] = cfg.background
+        if cfg.supersample > 1:
+            rgb = cv2.resize(rgb, (cfg.size, cfg.size), interpolation=cv2.INTER_AREA)
+            cover = cv2.resize(cover, (cfg.size, cfg.size), interpolation=cv2.INTER_AREA)
+        mask = cover >= 0.5
+        if not mask.any():
+            raise RuntimeError("the object is not in view (empty segmentation)")
+        rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+        m = cfg.margin
+        y0, y1 = max(rows[0] - m, 0), min(rows[-1] + 1 + m, cfg.size)
+        x0, x1 = max(cols[0] - m, 0), min(cols[-1] + 1 + m, cfg.size)
+        crop = np.clip(np.rint(rgb[y0:y1, x0:x1]), 0, 255).astype(np.uint8)
+        touches = bool(rows[0] == 0 or cols[0] == 0 or rows[-1] == cfg.size - 1
+                       or cols[-1] == cfg.size - 1)  # fmt: skip
+        info = {k: cam[k] for k in ("azimuth_deg", "elevation_deg", "roll_deg")}
+        info["touches_border"] = touches
+        return crop, np.ascontiguousarray(mask[y0:y1, x0:x1]), info
