@@ -48,6 +48,7 @@ class AlignConfig:
     seed: int = 0  # USAC sampling seed (fixed, so results are reproducible)
     min_inliers: int = 10  # keypoint matches a homography must explain
     min_inlier_ratio: float = 0.3  # inliers / ratio-test matches
+    min_inlier_spread: float = 0.15  # fraction of the image the inliers' convex hull must cover
     max_corner_shift: float = 0.25  # fraction of the image diagonal an image corner may move
     max_area_change: float = 1.5  # the warped image area may change by at most this factor
     ecc_motion: str = "homography"  # "affine" or "homography"
@@ -176,18 +177,44 @@ def _warp_homography(live: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.nd
     return warped, covered == 255
 
 
+@dataclass(frozen=True)
+class _Candidate:
+    """A warp under evaluation: its image, coverage and photometric residual."""
+
+    h: np.ndarray
+    warped: np.ndarray
+    valid: np.ndarray
+    diff: np.ndarray  # (H, W) float32 mean absolute difference over channels
+    residual: float
+
+
+def _diff(ref: np.ndarray, other: np.ndarray) -> np.ndarray:
+    return np.abs(ref.astype(np.int16) - other.astype(np.int16)).mean(axis=2, dtype=np.float32)
+
+
+def _evaluate(ref: np.ndarray, live: np.ndarray, h: np.ndarray) -> _Candidate:
+    warped, valid = _warp_homography(live, h)
+    diff = _diff(ref, warped)
+    residual = float(diff[valid].mean()) if valid.any() else float("inf")
+    return _Candidate(h, warped, valid, diff, residual)
+
+
+def _beats_identity(candidate: _Candidate, identity_diff: np.ndarray) -> bool:
+    """Whether the warp explains ``ref`` at least as well as no warp, on the pixels it covers."""
+    return candidate.residual <= float(identity_diff[candidate.valid].mean())
+
+
 def _finish(
-    ref: np.ndarray,
     warped: np.ndarray,
     valid: np.ndarray,
+    diff: np.ndarray,
     h: np.ndarray | None,
     method: str,
     notes: list[str],
     inlier_ratio: float = 0.0,
     flow: np.ndarray | None = None,
 ) -> Alignment:
-    diff = np.abs(ref.astype(np.int16) - warped.astype(np.int16)).mean(axis=2, dtype=np.float32)
-    diff[~valid] = 0.0
+    diff = np.where(valid, diff, np.float32(0.0))
     residual = float(diff[valid].mean()) if valid.any() else 0.0
     return Alignment(
         warped, valid, h, method, float(inlier_ratio), residual, diff, flow, tuple(notes)
@@ -234,6 +261,10 @@ def _keypoint_homography(
     ratio = inliers / len(good)
     if inliers < config.min_inliers or ratio < config.min_inlier_ratio:
         return None, ratio, f"{inliers} inliers ({ratio:.2f} of matches)"
+    hull = cv2.convexHull(src[mask.ravel().astype(bool)])
+    spread = cv2.contourArea(hull) / float(height * width)
+    if spread < config.min_inlier_spread:
+        return None, ratio, f"inliers cover {spread:.2f} of the image"
     reason = _sane(h / h[2, 2], height, width, config)
     if reason:
         return None, ratio, f"implausible homography: {reason}"
@@ -311,16 +342,22 @@ def _ecc_homography(
     return h, ""
 
 
-def _polish(ref: np.ndarray, live: np.ndarray, h: np.ndarray, config: AlignConfig) -> np.ndarray:
-    """A keypoint homography refined by full-resolution ECC, kept if within 2 x ransac_px."""
+def _polish(
+    ref: np.ndarray, live: np.ndarray, h: np.ndarray, config: AlignConfig
+) -> np.ndarray | None:
+    """A keypoint homography refined by full-resolution ECC (None if ECC fails or drifts).
+
+    The refinement is dropped if any image corner moves by more than
+    2 x ``ransac_px`` from the keypoint estimate.
+    """
     height, width = ref.shape[:2]
     refined, _ = _ecc_homography(ref, live, config, init=h, motion_name="homography", levels=1)
     if refined is None:
-        return h
+        return None
     corners = _corners(height, width)[None]
     moved = cv2.perspectiveTransform(corners, refined) - cv2.perspectiveTransform(corners, h)
     if float(np.linalg.norm(moved[0], axis=1).max()) > 2.0 * config.ransac_px:
-        return h
+        return None
     return refined
 
 
@@ -344,6 +381,52 @@ def _flow_refine(
     valid = (map_x >= 0) & (map_x <= width - 1) & (map_y >= 0) & (map_y <= height - 1)
     displacement = np.dstack([map_x - xs, map_y - ys]).astype(np.float32)
     return warped, valid, displacement
+
+
+# ----------------------------------------------------------------------------- stages
+
+
+def _keypoint_stage(
+    ref: np.ndarray,
+    live: np.ndarray,
+    identity_diff: np.ndarray,
+    config: AlignConfig,
+    notes: list[str],
+) -> tuple[_Candidate | None, float]:
+    """Keypoint homography, ECC-polished where that lowers the residual, or None."""
+    h, ratio, reason = _keypoint_homography(ref, live, config)
+    if h is None:
+        notes.append(f"homography: {reason}")
+        return None, 0.0
+    candidate = _evaluate(ref, live, h)
+    polished = _polish(ref, live, h, config) if config.polish else None
+    if polished is not None:
+        refined = _evaluate(ref, live, polished)
+        if refined.residual <= candidate.residual:
+            candidate = refined
+    if not _beats_identity(candidate, identity_diff):
+        notes.append("homography: warp does not lower the residual below identity")
+        return None, 0.0
+    return candidate, ratio
+
+
+def _ecc_stage(
+    ref: np.ndarray,
+    live: np.ndarray,
+    identity_diff: np.ndarray,
+    config: AlignConfig,
+    notes: list[str],
+) -> _Candidate | None:
+    """Coarse-to-fine ECC homography, or None."""
+    h, reason = _ecc_homography(ref, live, config)
+    if h is None:
+        notes.append(f"ecc: {reason}")
+        return None
+    candidate = _evaluate(ref, live, h)
+    if not _beats_identity(candidate, identity_diff):
+        notes.append("ecc: warp does not lower the residual below identity")
+        return None
+    return candidate
 
 
 # ----------------------------------------------------------------------------- public API
@@ -376,30 +459,23 @@ def align(
     height, width = ref.shape[:2]
     all_valid = np.ones((height, width), dtype=bool)
     if method == "none":
-        return _finish(ref, live.copy(), all_valid, np.eye(3), "none", [])
+        return _finish(live.copy(), all_valid, _diff(ref, live), np.eye(3), "none", [])
+    identity_diff = _diff(ref, live)
     notes: list[str] = []
-    h: np.ndarray | None = None
+    chosen: _Candidate | None = None
     used, ratio = "identity", 0.0
     if method in ("homography", "flow"):
-        h, ratio, reason = _keypoint_homography(ref, live, config)
+        chosen, ratio = _keypoint_stage(ref, live, identity_diff, config, notes)
         used = "homography"
-        if h is None:
-            notes.append(f"homography: {reason}")
-            ratio = 0.0
-        elif config.polish:
-            h = _polish(ref, live, h, config)
-    if h is None and (method == "ecc" or config.fallback):
-        h, reason = _ecc_homography(ref, live, config)
-        used = "ecc"
-        if h is None:
-            notes.append(f"ecc: {reason}")
-    if h is None:
-        h, used = np.eye(3), "identity"
+    if chosen is None and (method == "ecc" or config.fallback):
+        chosen, used = _ecc_stage(ref, live, identity_diff, config, notes), "ecc"
+    if chosen is None:
+        used, ratio = "identity", 0.0
     if method == "flow":
+        h = np.eye(3) if chosen is None else chosen.h
         warped, valid, displacement = _flow_refine(ref, live, h, config)
         notes.append(f"flow refined a global {used} warp")
-        return _finish(ref, warped, valid, None, "flow", notes, ratio, displacement)
-    if used == "identity":
-        return _finish(ref, live.copy(), all_valid, h, used, notes)
-    warped, valid = _warp_homography(live, h)
-    return _finish(ref, warped, valid, h, used, notes, ratio)
+        return _finish(warped, valid, _diff(ref, warped), None, "flow", notes, ratio, displacement)
+    if chosen is None:
+        return _finish(live.copy(), all_valid, identity_diff, np.eye(3), "identity", notes)
+    return _finish(chosen.warped, chosen.valid, chosen.diff, chosen.h, used, notes, ratio)

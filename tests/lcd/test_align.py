@@ -142,3 +142,14 @@ def test_extreme_warp_is_rejected() -> None:
     result = align(ref, live, "homography")
     assert result.method == "identity"
     assert "implausible" in result.notes[0]
+
+
+@pytest.mark.parametrize("method", ["homography", "ecc"])
+def test_new_objects_do_not_pull_an_aligned_pair(method: str) -> None:
+    ref = _textured(96, 128, seed=4)
+    live = ref.copy()
+    live[30:45, 50:70] = (250, 20, 20)  # a new object, no camera motion
+    live[60:70, 10:18] = (20, 250, 20)
+    result = align(ref, live, method)
+    assert _corner_error(result.homography, np.eye(3), 96, 128) < 0.25
+    assert result.residual <= align(ref, live, "none").residual + 1e-6
