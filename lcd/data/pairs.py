@@ -26,7 +26,9 @@ class PairBatch:
 
     def __post_init__(self) -> None:
         if self.ref.ndim != 4 or self.ref.shape[-1] != 3 or self.ref.dtype != np.uint8:
-            raise ValueError(f"PairBatch.ref must be (B, H, W, 3) uint8, got {self.ref.shape} {self.ref.dtype}")
+            raise ValueError(
+                f"PairBatch.ref must be (B, H, W, 3) uint8, got {self.ref.shape} {self.ref.dtype}"
+            )
         if self.live.shape != self.ref.shape or self.live.dtype != np.uint8:
             raise ValueError(
                 f"PairBatch.live must match ref {self.ref.shape} uint8, got {self.live.shape} {self.live.dtype}"

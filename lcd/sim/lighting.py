@@ -1,0 +1,72 @@
+"""Lighting of a drive and the camera's sensor response, both drawn per round."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lcd.sim.config import SimConfig
+from lcd.sim.world import Lighting
+
+# Approximate sRGB of a blackbody (normalised to the brightest channel), after
+# Mitchell Charity's table "What color is a blackbody?" (vendian.org), 10 deg CMFs.
+_BLACKBODY = (
+    (2500.0, (1.000, 0.624, 0.322)),
+    (3000.0, (1.000, 0.706, 0.420)),
+    (3500.0, (1.000, 0.769, 0.537)),
+    (4000.0, (1.000, 0.820, 0.639)),
+    (5000.0, (1.000, 0.894, 0.808)),
+    (6000.0, (1.000, 0.953, 0.937)),
+    (6500.0, (1.000, 0.976, 0.992)),
+    (7000.0, (0.961, 0.953, 1.000)),
+)
+
+
+def colour_temperature_rgb(kelvin: float) -> tuple[float, float, float]:
+    """Light colour (RGB in [0, 1]) of a colour temperature in kelvin, 2500-7000 K."""
+    temps = np.array([t for t, _ in _BLACKBODY])
+    rgbs = np.array([c for _, c in _BLACKBODY])
+    k = float(np.clip(kelvin, temps[0], temps[-1]))
+    r, g, b = (float(np.interp(k, temps, rgbs[:, i])) for i in range(3))
+    return (r, g, b)
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Per-drive camera response: exposure gain and Gaussian read noise (8-bit levels)."""
+
+    gain: float
+    noise_std: float
+
+    def apply(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The noisy uint8 image the camera records of the rendered ``rgb``."""
+        out = rgb.astype(np.float32)
+        out *= self.gain
+        if self.noise_std > 0:
+            out += rng.standard_normal(out.shape, dtype=np.float32) * self.noise_std
+        np.clip(out, 0.0, 255.0, out=out)
+        return np.rint(out, out=out).astype(np.uint8)
+
+
+def sample_lighting(cfg: SimConfig, rng: np.random.Generator) -> tuple[Lighting, Sensor]:
+    """Light direction, ambient/diffuse/specular strength, colour temperature, and sensor of one drive."""
+    azimuth = rng.uniform(0.0, 2.0 * math.pi)
+    elevation = rng.uniform(math.radians(35.0), math.radians(80.0))
+    direction = (
+        math.cos(elevation) * math.cos(azimuth),
+        math.cos(elevation) * math.sin(azimuth),
+        math.sin(elevation),
+    )
+    light = Lighting(
+        direction=direction,
+        colour=colour_temperature_rgb(rng.uniform(*cfg.colour_temperature_range)),
+        ambient=float(rng.uniform(0.45, 0.7)),
+        diffuse=float(rng.uniform(0.3, 0.55)),
+        specular=float(rng.uniform(0.0, 0.1)),
+    )
+    sensor = Sensor(
+        gain=float(rng.uniform(*cfg.gain_range)), noise_std=float(rng.uniform(*cfg.noise_std_range))
+    )
+    return light, sensor

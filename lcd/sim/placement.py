@@ -1,0 +1,145 @@
+"""Where the small objects of a round lie: on the floor or on low furniture tops,
+in view of the route, off the robot's path, not on top of each other."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lcd.data.types import CameraIntrinsics
+from lcd.sim.camera import camera_pose, project
+from lcd.sim.config import SimConfig
+from lcd.sim.layout import Layout, Surface
+from lcd.sim.objects import FOOTPRINT_RADIUS, GROUPS
+from lcd.sim.route import Waypoint
+
+PATH_CLEARANCE = 0.30  # metres: half the robot's width plus a margin; no object this close to the path
+WALL_MARGIN = 0.12  # metres
+MAX_TRIES = 4000
+
+
+@dataclass(frozen=True)
+class Placement:
+    category: str
+    group: int
+    position: tuple[float, float, float]  # x, y, surface z (metres)
+    yaw: float  # radians
+    surface: str
+
+
+def round_categories(groups: tuple[int, ...], n: int, rng: np.random.Generator) -> list[tuple[str, int]]:
+    """``n`` (category, group) pairs covering every category of ``groups`` as evenly as possible."""
+    pool = [(c, g) for g in groups for c in GROUPS[g]]
+    if not pool:
+        raise ValueError(f"no object categories for groups {groups}; valid groups: {sorted(GROUPS)}")
+    out: list[tuple[str, int]] = []
+    while len(out) < n:
+        out += [pool[i] for i in rng.permutation(len(pool))]
+    return out[:n]
+
+
+def _dist_to_path(x: float, y: float, subgoals: np.ndarray) -> float:
+    a, b = subgoals[:-1], subgoals[1:]
+    ab = b - a
+    t = np.clip(((np.array([x, y]) - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    return float(np.min(np.hypot(closest[:, 0] - x, closest[:, 1] - y)))
+
+
+class _Visibility:
+    """Is a point in view of some nominal route frame, at a usable distance?"""
+
+    def __init__(self, route: list[Waypoint], cfg: SimConfig, k: CameraIntrinsics) -> None:
+        self.poses = [camera_pose(x, y, yaw, cfg) for x, y, yaw in route]
+        self.cfg, self.k = cfg, k
+
+    def __call__(self, point: tuple[float, float, float]) -> bool:
+        p = np.asarray([point], dtype=np.float64)
+        mu, mv = 0.05 * self.k.width, 0.05 * self.k.height
+        for pose in self.poses:
+            uv, z = project(p, pose, self.k)
+            if not self.cfg.object_min_distance <= z[0] <= self.cfg.object_max_distance:
+                continue
+            u, v = uv[0]
+            if mu <= u <= self.k.width - mu and mv <= v <= self.k.height - mv:
+                return True
+        return False
+
+
+def _inside(x: float, y: float, box: tuple[float, float, float, float], pad: float) -> bool:
+    return box[0] - pad <= x <= box[2] + pad and box[1] - pad <= y <= box[3] + pad
+
+
+def place_objects(
+    layout: Layout,
+    route: list[Waypoint],
+    cfg: SimConfig,
+    k: CameraIntrinsics,
+    groups: tuple[int, ...],
+    rng: np.random.Generator,
+) -> list[Placement]:
+    """Placements of ``cfg.objects_per_round`` objects of ``groups`` for one round.
+
+    Furniture tops above the camera (``cfg.camera_height`` + 5 cm) are not
+    used: the robot's camera could not see an object lying there.
+    Raises RuntimeError when the workspace has no room left for an object.
+    """
+    visible = _Visibility(route, cfg, k)
+    tops = [s for s in layout.surfaces if s.z <= cfg.camera_height + 0.05 and s.z > 0.05]
+    low = [s for s in layout.surfaces if s.z <= 0.05]  # rugs: part of the floor
+    subgoals = np.asarray(layout.subgoals, dtype=np.float64)
+    placed: list[Placement] = []
+    hx, hy = layout.size[0] / 2 - WALL_MARGIN, layout.size[1] / 2 - WALL_MARGIN
+    for category, group in round_categories(groups, cfg.objects_per_round, rng):
+        radius = FOOTPRINT_RADIUS[category]
+        for _ in range(MAX_TRIES):
+            on_floor = not tops or rng.random() < cfg.floor_object_fraction
+            if on_floor:
+                x, y, z, name = rng.uniform(-hx, hx), rng.uniform(-hy, hy), 0.0, "floor"
+                if any(_inside(x, y, o, radius) for o in layout.obstacles):
+                    continue
+                if _dist_to_path(x, y, subgoals) < PATH_CLEARANCE + radius:
+                    continue
+                for s in low:
+                    if _inside(x, y, _box(s), 0.0):
+                        z, name = s.z, s.name
+            else:
+                s = tops[int(rng.choice(len(tops), p=_area_weights(tops)))]
+                x = rng.uniform(s.centre[0] - s.half[0], s.centre[0] + s.half[0])
+                y = rng.uniform(s.centre[1] - s.half[1], s.centre[1] + s.half[1])
+                z, name = s.z, s.name
+            if any(
+                math.hypot(x - p.position[0], y - p.position[1]) < radius + FOOTPRINT_RADIUS[p.category]
+                for p in placed
+            ):
+                continue
+            if not visible((x, y, z + 0.01)):
+                continue
+            placed.append(
+                Placement(
+                    category, group, (float(x), float(y), float(z)), float(rng.uniform(0, 2 * math.pi)), name
+                )
+            )
+            break
+        else:
+            raise RuntimeError(
+                f"could not place a {category} in {layout.kind} (seed {layout.seed}) after {MAX_TRIES} tries: "
+                f"lower objects_per_round ({cfg.objects_per_round}) or widen the distance range"
+            )
+    return placed
+
+
+def _box(s: Surface) -> tuple[float, float, float, float]:
+    return (
+        s.centre[0] - s.half[0],
+        s.centre[1] - s.half[1],
+        s.centre[0] + s.half[0],
+        s.centre[1] + s.half[1],
+    )
+
+
+def _area_weights(surfaces: list[Surface]) -> np.ndarray:
+    a = np.array([s.area for s in surfaces])
+    return a / a.sum()

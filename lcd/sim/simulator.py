@@ -1,0 +1,193 @@
+"""A simulated workspace: drive its route in any round and get frames with exact change masks.
+
+Rounds are named; the name alone (with the workspace, seed and preset)
+decides the round's content, so any round can be rendered in any order, in
+any process, with byte-identical results:
+
+- ``reference``: no small objects; its frames are the reference frames.
+- ``group1`` / ``group2``: objects of one group (the paper's live rounds).
+- ``val_group1`` / ``val_group2``: a fresh placement of that group on its own drive.
+- ``extra_007_g1``, ``extra_008_g12`` ...: further rounds for long lifelong
+  runs (``g1``: group 1, ``g2``: group 2, ``g12``: both mixed).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import asdict
+
+from tqdm.auto import tqdm
+
+from lcd.data.types import Dataset, Frame, PlacedObject, Round
+from lcd.seeding import child_rng
+from lcd.sim.camera import intrinsics
+from lcd.sim.config import WORKSPACE_CODES, SimConfig, check_workspace_kind, sim_config
+from lcd.sim.lighting import sample_lighting
+from lcd.sim.objects import build_object
+from lcd.sim.placement import place_objects
+from lcd.sim.route import waypoints
+from lcd.sim.workspaces import generate_layout
+from lcd.sim.world import World
+
+PLACEMENT_SPACING = 0.15  # metres: placements are checked against this route, whatever the preset
+_EXTRA = re.compile(r"^extra_(\d{3,})_g(1|2|12)$")
+_FIXED = {"reference": (), "group1": (1,), "group2": (2,), "val_group1": (1,), "val_group2": (2,)}
+
+
+def round_groups(name: str) -> tuple[int, ...]:
+    """The object groups of round ``name`` (see the module docstring for valid names)."""
+    if name in _FIXED:
+        return _FIXED[name]
+    m = _EXTRA.match(name)
+    if m is None:
+        raise ValueError(
+            f"invalid round name {name!r}; valid: {', '.join(_FIXED)} or extra_NNN_g1|g2|g12 (e.g. extra_000_g12)"
+        )
+    return tuple(int(c) for c in m.group(2))
+
+
+def extra_round_names(n: int, groups: str = "mixed", start: int = 0) -> list[str]:
+    """Names of ``n`` further rounds: ``groups`` is "1", "2", "mixed" (both) or "alternate"."""
+    modes = {"1": ["1"], "2": ["2"], "mixed": ["12"], "alternate": ["1", "2"]}
+    if groups not in modes:
+        raise ValueError(f"unknown extra-round groups {groups!r}; valid: {', '.join(modes)}")
+    cycle = modes[groups]
+    return [f"extra_{start + i:03d}_g{cycle[i % len(cycle)]}" for i in range(n)]
+
+
+class Workspace:
+    """One procedurally generated workspace and the robot's route through it.
+
+    Args:
+        kind: "convenience_store", "conference_room", "living_room", "corridor"
+            (or the paper's codes "CS", "CR", "LR", "COR").
+        seed: decides the room, the placements, lighting and pose errors.
+        preset: "tiny", "quick" or "paper" (image size, frame spacing ...).
+        config: a full SimConfig instead of the preset's.
+    """
+
+    def __init__(
+        self, kind: str, seed: int = 0, preset: str = "quick", config: SimConfig | None = None
+    ) -> None:
+        self.kind = check_workspace_kind(kind)
+        self.seed = seed
+        self.cfg = config if config is not None else sim_config(preset)
+        self.layout = generate_layout(self.kind, seed)
+        self.route = waypoints(self.layout.subgoals, self.cfg.frame_spacing, self.cfg.max_frames)
+        self._placement_route = waypoints(self.layout.subgoals, PLACEMENT_SPACING)
+        self.intrinsics = intrinsics(self.cfg)
+        self._world: World | None = None
+
+    @property
+    def code(self) -> str:
+        return WORKSPACE_CODES[self.kind]
+
+    @property
+    def world(self) -> World:
+        if self._world is None:
+            self._world = World(self.cfg, self.layout)
+        return self._world
+
+    def drive(self, name: str, progress: bool = False) -> Round:
+        """Drive the route once in round ``name`` and return its frames."""
+        groups = round_groups(name)
+        placements = []
+        models = []
+        if groups:
+            placements = place_objects(
+                self.layout,
+                self._placement_route,
+                self.cfg,
+                self.intrinsics,
+                groups,
+                child_rng(self.seed, "round", name, "placement"),
+            )
+            obj_rng = child_rng(self.seed, "round", name, "objects")
+            models = [
+                build_object(p.category, obj_rng, f"obj{i + 1}", p.position, p.yaw)
+                for i, p in enumerate(placements)
+            ]
+        world = self.world
+        for model in models:
+            for tex_name, rgb in model.textures.items():
+                world.add_texture(f"{name}/{tex_name}", rgb)
+        world.set_objects([[_retexture(part, name) for part in m.parts] for m in models])
+        light, sensor = sample_lighting(self.cfg, child_rng(self.seed, "round", name, "lighting"))
+        from lcd.sim.route import drive_poses
+
+        poses = drive_poses(self.route, self.cfg, child_rng(self.seed, "round", name, "poses"))
+        frames = []
+        for i, pose in enumerate(tqdm(poses, desc=f"{self.code} {name}", disable=not progress, leave=False)):
+            rgb, depth, instances = world.render(pose, light)
+            rgb = sensor.apply(rgb, child_rng(self.seed, "round", name, "noise", i))
+            frames.append(
+                Frame(
+                    index=i,
+                    rgb=rgb,
+                    pose=pose,
+                    intrinsics=self.intrinsics,
+                    reference_index=None if name == "reference" else i,
+                    change_mask=instances > 0,
+                    instance_ids=instances,
+                    depth=depth,
+                )
+            )
+        objects = tuple(
+            PlacedObject(
+                i + 1,
+                p.category,
+                p.group,
+                p.position,
+                float(p.yaw * 180.0 / 3.141592653589793),
+                m.size,
+                p.surface,
+            )
+            for i, (p, m) in enumerate(zip(placements, models))
+        )
+        meta = {
+            "workspace": self.kind,
+            "seed": self.seed,
+            "lighting": asdict(light),
+            "sensor": asdict(sensor),
+        }
+        return Round(name=name, frames=tuple(frames), groups=groups, objects=objects, meta=meta)
+
+    def dataset(
+        self, test_group: int, extra_rounds: int = 0, extra_groups: str = "mixed", progress: bool = False
+    ) -> Dataset:
+        """The paper's dataset ``<code>-<test_group>``: reference, retrain (other group), validation, test."""
+        if test_group not in (1, 2):
+            raise ValueError(f"test_group must be 1 or 2, got {test_group!r}")
+        other = 3 - test_group
+        rounds = {
+            n: self.drive(n, progress)
+            for n in ("reference", f"group{other}", f"val_group{other}", f"group{test_group}")
+        }
+        extra = tuple(self.drive(n, progress) for n in extra_round_names(extra_rounds, extra_groups))
+        return Dataset(
+            name=f"{self.code}-{test_group}",
+            workspace=self.kind,
+            reference=rounds["reference"],
+            retrain=rounds[f"group{other}"],
+            validation=rounds[f"val_group{other}"],
+            test=rounds[f"group{test_group}"],
+            extra=extra,
+        )
+
+    def close(self) -> None:
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
+    def __enter__(self) -> Workspace:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _retexture(part, round_name: str):
+    """Object textures are registered per round: prefix the part's texture name."""
+    from dataclasses import replace
+
+    return part if part.texture is None else replace(part, texture=f"{round_name}/{part.texture}")

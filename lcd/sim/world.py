@@ -1,0 +1,191 @@
+"""A pybullet world for one layout: builds it, holds the round's objects, renders frames."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pybullet as pb
+import pybullet_data
+
+from lcd.seeding import child_rng
+from lcd.sim.camera import linear_depth, projection_matrix, view_matrix
+from lcd.sim.config import SimConfig
+from lcd.sim.layout import Layout, Part
+from lcd.sim.meshes import box_mesh
+from lcd.sim.textures import make_texture
+
+TEXTURE_SIZE = 128  # pixels, every generated texture
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """The TinyRenderer light of one drive."""
+
+    direction: tuple[float, float, float]  # unit vector towards the light
+    colour: tuple[float, float, float]  # linear RGB in [0, 1]
+    ambient: float
+    diffuse: float
+    specular: float
+    distance: float = 2.0  # metres (shadow map)
+
+
+class World:
+    """One pybullet DIRECT client holding a built layout.
+
+    Static parts are built once; ``set_objects`` replaces the small objects of
+    the current round. Use as a context manager or call ``close()``.
+    """
+
+    def __init__(self, cfg: SimConfig, layout: Layout) -> None:
+        self.cfg = cfg
+        self.layout = layout
+        self._client = pb.connect(pb.DIRECT)
+        self._tmp = tempfile.TemporaryDirectory(prefix="lcd_tex_")
+        self._textures: dict[str, int] = {}
+        self._object_bodies: list[int] = []
+        self._lut = np.zeros(1, np.int32)
+        self._projection = projection_matrix(cfg)
+        for name, (kind, seed) in sorted(layout.textures.items()):
+            self._textures[name] = self._load_texture(
+                name, make_texture(kind, child_rng(seed, "texture", name), TEXTURE_SIZE)
+            )
+        self._static_bodies = [self._add_part(part) for part in layout.parts]
+
+    # -- building -------------------------------------------------------------------
+    def _load_texture(self, name: str, rgb: np.ndarray) -> int:
+        path = os.path.join(self._tmp.name, f"{len(self._textures):03d}.png")
+        if not cv2.imwrite(path, np.ascontiguousarray(rgb[:, :, ::-1])):
+            raise OSError(f"could not write texture {name!r} to {path}")
+        return pb.loadTexture(path, physicsClientId=self._client)
+
+    def add_texture(self, name: str, rgb: np.ndarray) -> None:
+        """Register an extra texture (e.g. an object's print) under ``name``."""
+        if name not in self._textures:
+            self._textures[name] = self._load_texture(name, rgb)
+
+    def _add_part(self, part: Part) -> int:
+        c = self._client
+        if part.shape == "urdf":
+            if part.urdf is None:
+                raise ValueError(f"part {part.name!r}: shape 'urdf' needs a urdf file")
+            path = os.path.join(pybullet_data.getDataPath(), part.urdf)
+            return pb.loadURDF(
+                path,
+                part.position,
+                part.orientation,
+                useFixedBase=True,
+                globalScaling=part.size[0],
+                physicsClientId=c,
+            )
+        if part.shape == "box":
+            verts, idx, normals, uvs = box_mesh(part.size, part.tile)  # type: ignore[arg-type]
+            vis = pb.createVisualShape(
+                pb.GEOM_MESH,
+                vertices=verts,
+                indices=idx,
+                normals=normals,
+                uvs=uvs,
+                rgbaColor=part.rgba,
+                physicsClientId=c,
+            )
+        elif part.shape == "cylinder":
+            vis = pb.createVisualShape(
+                pb.GEOM_CYLINDER,
+                radius=part.size[0],
+                length=part.size[1],
+                rgbaColor=part.rgba,
+                physicsClientId=c,
+            )
+        elif part.shape == "sphere":
+            vis = pb.createVisualShape(
+                pb.GEOM_SPHERE, radius=part.size[0], rgbaColor=part.rgba, physicsClientId=c
+            )
+        elif part.shape == "capsule":
+            vis = pb.createVisualShape(
+                pb.GEOM_CAPSULE,
+                radius=part.size[0],
+                length=part.size[1],
+                rgbaColor=part.rgba,
+                physicsClientId=c,
+            )
+        else:
+            raise ValueError(f"part {part.name!r}: unknown shape {part.shape!r}")
+        body = pb.createMultiBody(0, -1, vis, part.position, part.orientation, physicsClientId=c)
+        if part.texture is not None:
+            if part.texture not in self._textures:
+                raise ValueError(f"part {part.name!r}: texture {part.texture!r} is not registered")
+            pb.changeVisualShape(body, -1, textureUniqueId=self._textures[part.texture], physicsClientId=c)
+        return body
+
+    def set_objects(self, objects: list[list[Part]]) -> None:
+        """Replace the round's small objects; ``objects[k]`` gets instance id ``k + 1``."""
+        for body in self._object_bodies:
+            pb.removeBody(body, physicsClientId=self._client)
+        self._object_bodies = []
+        owners: list[tuple[int, int]] = []
+        for k, parts in enumerate(objects):
+            for part in parts:
+                body = self._add_part(part)
+                self._object_bodies.append(body)
+                owners.append((body, k + 1))
+        top = max([b for b, _ in owners] + self._static_bodies + [0])
+        lut = np.zeros(top + 2, np.int32)  # index = segmentation value + 1 (background is -1)
+        for body, inst in owners:
+            lut[body + 1] = inst
+        self._lut = lut
+
+    # -- rendering ------------------------------------------------------------------
+    def camera_image(self, pose: np.ndarray, light: Lighting) -> tuple:
+        """The bare pybullet ``getCameraImage`` call behind ``render`` (benchmarks time it alone)."""
+        cfg = self.cfg
+        return pb.getCameraImage(
+            cfg.width,
+            cfg.height,
+            view_matrix(pose),
+            self._projection,
+            renderer=pb.ER_TINY_RENDERER,
+            shadow=int(cfg.shadows),
+            lightDirection=light.direction,
+            lightColor=light.colour,
+            lightDistance=light.distance,
+            lightAmbientCoeff=light.ambient,
+            lightDiffuseCoeff=light.diffuse,
+            lightSpecularCoeff=light.specular,
+            physicsClientId=self._client,
+        )
+
+    def render(self, pose: np.ndarray, light: Lighting) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rgb uint8 (H, W, 3), depth float32 metres (H, W), instance ids int32 (H, W)) from ``pose``.
+
+        Instance ids come from the segmentation buffer: 0 where no small
+        object of the round is visible, k on the visible pixels of object k.
+        """
+        h, w = self.cfg.height, self.cfg.width
+        _, _, rgba, zbuf, seg = self.camera_image(pose, light)
+        rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[:, :, :3]
+        depth = linear_depth(np.asarray(zbuf, np.float32).reshape(h, w), self.cfg)
+        seg = np.asarray(seg, np.int32).reshape(h, w)
+        instances = self._lut[np.clip(seg + 1, 0, len(self._lut) - 1)]
+        return rgb, depth, instances
+
+    def close(self) -> None:
+        if self._client >= 0:
+            pb.disconnect(physicsClientId=self._client)
+            self._client = -1
+        self._tmp.cleanup()
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
