@@ -14,10 +14,16 @@ this module does it with keypoints, ECC or dense optical flow:
   refinement. Beware that dense flow may partly explain away a new object.
 - ``"none"``: the live image as it is.
 
+Every candidate warp must also lower the photometric residual (mean absolute
+difference over the pixels it covers) below that of no warp at all, so new
+objects or poorly spread matches never pull an already aligned pair.
+
 ``Alignment.method`` says what actually produced the result (``"homography"``,
 ``"ecc"``, ``"flow"``, ``"identity"`` after every fallback failed, or
 ``"none"``), and ``Alignment.notes`` why earlier stages were rejected. Small
-images (64x48) have too few keypoints; there ECC or the identity takes over.
+images (64x48) are upsampled for keypoint detection and the keypoint
+homography is polished by a full-resolution ECC; where keypoints still fail,
+ECC or the identity takes over.
 
 Homographies map live pixel coordinates to reference pixel coordinates
 (``ref(H @ x) ~ live(x)``). Every step is deterministic: the same inputs give

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis.extra.numpy import arrays
 
 from lcd.metrics import (
     Scores,
@@ -140,3 +142,17 @@ def test_scores_frozen() -> None:
     s = Scores(1.0, 1.0, 1.0)
     with pytest.raises(AttributeError):
         s.precision = 0.0  # type: ignore[misc]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    arrays(np.bool_, (2, 3, 5)),
+    arrays(np.bool_, (2, 3, 5)),
+    arrays(np.bool_, (2, 3, 5)),
+)
+def test_scores_are_fractions_and_pooling_matches_counts(pred, gt, valid) -> None:
+    for s in (pooled_scores(pred, gt, valid), mean_image_scores(pred, gt, valid)):
+        for v in (s.precision, s.recall, s.f_score):
+            assert 0.0 <= v <= 1.0
+    assert pooled_scores(pred, gt, valid) == scores_from_counts(*confusion(pred, gt, valid))
+    assert f_score(pred, gt) == f_score(gt, pred)  # F is symmetric in pred and gt
