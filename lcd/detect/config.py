@@ -1,0 +1,152 @@
+"""Detector configuration: one frozen dataclass, three presets, a stable hash.
+
+Correlation displacements are in feature-map pixels of their level. The paper
+preset keeps CSCD-Net's values (max displacement 20, stride 2, at 1/8 and 1/2
+resolution). Smaller presets keep the same reach as a fraction of the image
+width (coarse: 20 * 8 / 640 = 25 %; fine: 20 * 2 / 640 = 6.25 %), rounded to
+whole feature pixels; the coarse level then uses stride 1 (its grid would be
+too sparse otherwise), the fine level keeps stride 2 where the reach allows,
+because the fine cost volume is the largest tensor of the network.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "ARCHITECTURE_FIELDS",
+    "PRESETS",
+    "DetectorConfig",
+    "config_hash",
+    "detector_config",
+    "differing_fields",
+]
+
+_LOSSES = ("bce_dice", "focal")
+_CACHE_DTYPES = ("float16", "float32")
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Everything that determines a change detector and its training."""
+
+    preset: str = "tiny"  # name of the preset this config came from (informative)
+    height: int = 48  # pixels, input image height
+    width: int = 64  # pixels, input image width
+    encoder_width: int = 8  # channels of ResNet stage 1 (stages: w, 2w, 4w, 8w)
+    encoder_blocks: tuple[int, ...] = (1, 1, 1, 1)  # basic blocks per ResNet stage
+    corr_coarse_max_disp: int = 2  # feature pixels at 1/8 resolution
+    corr_coarse_stride: int = 1  # feature pixels at 1/8 resolution
+    corr_fine_max_disp: int = 2  # feature pixels at 1/2 resolution
+    corr_fine_stride: int = 2  # feature pixels at 1/2 resolution
+    decoder_widths: tuple[int, ...] = (16, 8, 8, 8, 8)  # channels at 1/32, 1/16, 1/8, 1/4, 1/2
+    decoder_depth: int = 1  # 3x3 conv + BN + ReLU layers per decoder level
+    loss: str = "bce_dice"  # "bce_dice" or "focal"
+    bce_pos_weight: float = 5.0  # weight of change pixels in the BCE term (bce_dice)
+    dice_weight: float = 1.0  # weight of the soft-Dice term relative to BCE (bce_dice)
+    focal_gamma: float = 2.0  # focusing exponent (focal)
+    focal_alpha: float = 0.75  # weight of the change class in [0, 1] (focal)
+    lr: float = 3e-3  # Adam learning rate
+    weight_decay: float = 0.0  # Adam (L2) weight decay
+    batch_size: int = 8  # pairs per optimisation step
+    gen1_iterations: int = 100  # optimisation steps of generation 1 (whole network)
+    retrain_iterations: int = 30  # optimisation steps of each decoder retraining
+    cache_dtype: str = "float16"  # storage dtype of the retraining feature cache
+
+    def __post_init__(self) -> None:
+        if self.height < 32 or self.width < 32:
+            raise ValueError(f"input must be at least 32x32 pixels, got {self.width}x{self.height}")
+        if len(self.encoder_blocks) != 4 or min(self.encoder_blocks) < 1:
+            raise ValueError(f"encoder_blocks must be 4 counts >= 1, got {self.encoder_blocks}")
+        if len(self.decoder_widths) != 5 or min(self.decoder_widths) < 1:
+            raise ValueError(f"decoder_widths must be 5 widths >= 1, got {self.decoder_widths}")
+        positive = ("encoder_width", "corr_coarse_stride", "corr_fine_stride", "decoder_depth",
+                    "batch_size", "lr")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("corr_coarse_max_disp", "corr_fine_max_disp", "gen1_iterations",
+                     "retrain_iterations", "weight_decay", "bce_pos_weight", "dice_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.loss not in _LOSSES:
+            raise ValueError(f"unknown loss {self.loss!r}; valid: {', '.join(_LOSSES)}")
+        if not 0.0 <= self.focal_alpha <= 1.0:
+            raise ValueError(f"focal_alpha must be in [0, 1], got {self.focal_alpha}")
+        if self.cache_dtype not in _CACHE_DTYPES:
+            raise ValueError(f"unknown cache_dtype {self.cache_dtype!r}; valid: {_CACHE_DTYPES}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready dict (tuples become lists)."""
+        items = dataclasses.asdict(self).items()
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in items}
+
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> DetectorConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        fields = {f.name for f in dataclasses.fields(DetectorConfig)}
+        unknown = sorted(set(data) - fields)
+        if unknown:
+            raise ValueError(f"unknown DetectorConfig fields {unknown}")
+        kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return DetectorConfig(**kwargs)
+
+
+PRESETS: dict[str, DetectorConfig] = {
+    "tiny": DetectorConfig(),
+    "quick": DetectorConfig(
+        preset="quick", height=96, width=128, encoder_width=16, encoder_blocks=(2, 2, 2, 2),
+        corr_coarse_max_disp=4, corr_coarse_stride=1, corr_fine_max_disp=4, corr_fine_stride=2,
+        decoder_widths=(64, 32, 16, 16, 8), decoder_depth=1, lr=1e-3, batch_size=16,
+        gen1_iterations=1000, retrain_iterations=300,
+    ),
+    "paper": DetectorConfig(
+        preset="paper", height=480, width=640, encoder_width=64, encoder_blocks=(2, 2, 2, 2),
+        corr_coarse_max_disp=20, corr_coarse_stride=2, corr_fine_max_disp=20, corr_fine_stride=2,
+        decoder_widths=(512, 256, 128, 64, 64), decoder_depth=2, lr=1e-4, batch_size=32,
+        gen1_iterations=40_000, retrain_iterations=10_000,
+    ),
+}
+
+
+ARCHITECTURE_FIELDS: tuple[str, ...] = (
+    "height",
+    "width",
+    "encoder_width",
+    "encoder_blocks",
+    "corr_coarse_max_disp",
+    "corr_coarse_stride",
+    "corr_fine_max_disp",
+    "corr_fine_stride",
+    "decoder_widths",
+    "decoder_depth",
+)
+"""Fields that shape the network and its input; the others only steer training."""
+
+
+def differing_fields(
+    a: DetectorConfig, b: DetectorConfig, fields: tuple[str, ...] | None = None
+) -> list[str]:
+    """Names of the fields (all, or those in ``fields``) where ``a`` and ``b`` differ."""
+    names = fields if fields is not None else tuple(f.name for f in dataclasses.fields(a))
+    return [n for n in names if getattr(a, n) != getattr(b, n)]
+
+
+def detector_config(preset: str) -> DetectorConfig:
+    """The config of a named preset: ``"tiny"``, ``"quick"`` or ``"paper"``.
+
+    Use ``dataclasses.replace(detector_config("quick"), lr=...)`` to vary a field.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown detector preset {preset!r}; valid: {', '.join(PRESETS)}")
+    return PRESETS[preset]
+
+
+def config_hash(cfg: DetectorConfig) -> str:
+    """sha256 hex digest of the config's canonical JSON (sorted keys, no spaces)."""
+    text = json.dumps(cfg.to_dict(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -1,0 +1,246 @@
+"""Training the change detector: generation 1, decoder retraining, prediction.
+
+- :func:`train_generation1` trains the whole network (Adam) on pairs a
+  ``sampler`` synthesises on the fly.
+- :func:`retrain_decoder` (generation 2 on) freezes the encoder (no grad, BN in
+  eval mode) and trains the decoder on a fixed pair set, from a
+  :class:`~lcd.detect.cache.FeatureCache` (``use_cache=True``) or by running the
+  encoder every step (``use_cache=False``). Both draw the same mini-batches.
+- :func:`predict` turns uint8 pairs into float32 change probabilities.
+
+Reproducibility: every random choice comes from ``lcd.seeding`` streams named
+under ``seed``; torch's global RNG is forked (left as it was for the caller)
+and seeded from ``child_seed``; deterministic algorithms are switched on (warn
+only) while training. Same seed and thread count give bit-identical weights
+on CPU.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import os
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from lcd.data.pairs import PairBatch
+from lcd.detect.batching import batch_indices, images_to_tensor, masks_to_tensor
+from lcd.detect.cache import FeatureCache, cache_bytes_per_pair
+from lcd.detect.config import ARCHITECTURE_FIELDS, DetectorConfig, differing_fields
+from lcd.detect.cscd import CSCDNet
+from lcd.detect.losses import change_loss
+from lcd.device import get_device
+from lcd.seeding import child_rng, child_seed
+
+__all__ = ["Sampler", "build_detector", "predict", "retrain_decoder", "train_generation1"]
+
+Sampler = Callable[[np.random.Generator, int], PairBatch]
+"""``sampler(rng, batch_size) -> PairBatch`` of ``batch_size`` synthetic pairs."""
+
+DEFAULT_MAX_CACHE_BYTES = 8 * 2**30  # bytes; above this retrain_decoder refuses to cache
+
+
+@contextlib.contextmanager
+def _seeded_torch(seed: int, device: torch.device) -> Iterator[None]:
+    """Fork torch's RNG (the caller's state is restored), seed it, force determinism."""
+    devices = [device] if device.type == "cuda" else []
+    prev = torch.are_deterministic_algorithms_enabled()
+    prev_warn = torch.is_deterministic_algorithms_warn_only_enabled()
+    with torch.random.fork_rng(devices=devices):
+        torch.manual_seed(seed)
+        torch.use_deterministic_algorithms(True, warn_only=True)
+        try:
+            yield
+        finally:
+            torch.use_deterministic_algorithms(prev, warn_only=prev_warn)
+
+
+def build_detector(
+    cfg: DetectorConfig,
+    seed: int,
+    device: str | torch.device | None = None,
+    pretrained_path: str | os.PathLike[str] | None = None,
+) -> CSCDNet:
+    """A freshly initialised :class:`CSCDNet` (weights from ``child_seed(seed, "detect", "init")``).
+
+    Args:
+        cfg: detector config.
+        seed: run seed.
+        device: torch device or preference for :func:`lcd.device.get_device`.
+        pretrained_path: optional torchvision ResNet-18 file for both encoders.
+    """
+    dev = device if isinstance(device, torch.device) else get_device(device or "auto")
+    with _seeded_torch(child_seed(seed, "detect", "init"), dev):
+        model = CSCDNet(cfg)
+    if pretrained_path is not None:
+        model.load_imagenet_encoders(pretrained_path)
+    return model.to(dev)
+
+
+def _check_batch(batch: PairBatch, cfg: DetectorConfig, want: int | None, what: str) -> None:
+    if not isinstance(batch, PairBatch):
+        raise ValueError(f"{what} must be a PairBatch, got {type(batch).__name__}")
+    if want is not None and len(batch) != want:
+        raise ValueError(f"{what} has {len(batch)} pairs, expected batch_size {want}")
+    if batch.ref.shape[1:3] != (cfg.height, cfg.width):
+        raise ValueError(
+            f"{what} images are {batch.ref.shape[2]}x{batch.ref.shape[1]} (WxH), the config "
+            f"expects {cfg.width}x{cfg.height}"
+        )
+
+
+def _optimise(
+    params: list[torch.nn.Parameter],
+    cfg: DetectorConfig,
+    iterations: int,
+    step_loss: Callable[[int], torch.Tensor],
+    desc: str,
+    progress: bool,
+) -> None:
+    """Adam over ``params`` for ``iterations`` steps of ``step_loss(iteration)``."""
+    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    bar = tqdm(range(iterations), desc=desc, disable=not progress, leave=False)
+    for it in bar:
+        loss = step_loss(it)
+        value = float(loss.detach())
+        if not np.isfinite(value):
+            raise FloatingPointError(f"{desc}: non-finite loss {value} at iteration {it}")
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        if it % 10 == 0:
+            bar.set_postfix(loss=f"{value:.4f}")
+
+
+def train_generation1(
+    config: DetectorConfig,
+    sampler: Sampler,
+    seed: int,
+    progress: bool = True,
+    *,
+    device: str | torch.device | None = None,
+    pretrained_path: str | os.PathLike[str] | None = None,
+) -> CSCDNet:
+    """Train the whole detector on ``config.gen1_iterations`` freshly sampled batches.
+
+    Args:
+        config: detector config (architecture and training budget).
+        sampler: ``sampler(rng, batch_size) -> PairBatch``; called once per step
+            with the stream ``child_rng(seed, "detect", "gen1", "batches")``.
+        seed: run seed.
+        progress: show a tqdm bar.
+        device: torch device or preference (default: auto).
+        pretrained_path: optional ImageNet ResNet-18 for both encoders.
+
+    Raises:
+        FloatingPointError: the loss became non-finite (names the iteration).
+        ValueError: the sampler returned a wrongly sized batch.
+    """
+    model = build_detector(config, seed, device, pretrained_path)
+    dev = next(model.parameters()).device
+    rng = child_rng(seed, "detect", "gen1", "batches")
+    size = (config.height, config.width)
+
+    def step(it: int) -> torch.Tensor:
+        batch = sampler(rng, config.batch_size)
+        _check_batch(batch, config, config.batch_size, f"sampler batch {it}")
+        ref, live = images_to_tensor(batch.ref, dev), images_to_tensor(batch.live, dev)
+        logits = model.decode(model.encode(ref, live), size)  # (B, 1, H, W)
+        return change_loss(
+            config, logits, masks_to_tensor(batch.change, dev), masks_to_tensor(batch.valid, dev)
+        )
+
+    model.train()
+    with _seeded_torch(child_seed(seed, "detect", "gen1", "torch"), dev):
+        _optimise(list(model.parameters()), config, config.gen1_iterations, step, "gen-1", progress)
+    return model.eval()
+
+
+def retrain_decoder(
+    model: CSCDNet,
+    config: DetectorConfig,
+    pairs: PairBatch,
+    seed: int,
+    use_cache: bool = True,
+    progress: bool = True,
+    *,
+    max_cache_bytes: int = DEFAULT_MAX_CACHE_BYTES,
+) -> CSCDNet:
+    """A copy of ``model`` whose decoder is trained on ``pairs`` with the encoder frozen.
+
+    Args:
+        model: detector to start from (left unchanged).
+        config: training budget (``retrain_iterations``, ``batch_size``, ``lr``);
+            its architecture fields must match the model's.
+        pairs: the fixed training set (images at the config's size).
+        seed: run seed; batches come from ``child_rng(seed, "detect", "retrain", "batches")``.
+        use_cache: encode every pair once and train the decoder from the cache
+            (at ``config.cache_dtype``), instead of running the encoder each step.
+        progress: show a tqdm bar.
+        max_cache_bytes: refuse (ValueError) to build a bigger cache.
+
+    Returns:
+        The retrained copy, encoder frozen, in eval mode.
+    """
+    diff = differing_fields(model.cfg, config, ARCHITECTURE_FIELDS)
+    if diff:
+        raise ValueError(f"retrain config differs from the model's architecture in {diff}")
+    _check_batch(pairs, config, None, "retraining pairs")
+    model = copy.deepcopy(model).freeze_encoder().train()
+    dev = next(model.parameters()).device
+    rng = child_rng(seed, "detect", "retrain", "batches")
+    index = batch_indices(rng, len(pairs), config.batch_size, config.retrain_iterations)
+    change, valid = masks_to_tensor(pairs.change, dev), masks_to_tensor(pairs.valid, dev)
+    size = (config.height, config.width)
+    cache = None
+    if use_cache:
+        need = cache_bytes_per_pair(config) * len(pairs)
+        if need > max_cache_bytes:
+            raise ValueError(
+                f"feature cache for {len(pairs)} pairs needs {need / 2**30:.2f} GiB > "
+                f"max_cache_bytes {max_cache_bytes / 2**30:.2f} GiB; pass use_cache=False"
+            )
+        cache = FeatureCache.build(model, pairs, config.batch_size, config.cache_dtype)
+
+    def step(it: int) -> torch.Tensor:
+        idx = index[it]
+        if cache is not None:
+            feats = cache.gather(idx)
+        else:
+            with torch.no_grad():
+                ref = images_to_tensor(pairs.ref[idx], dev)
+                feats = model.encode(ref, images_to_tensor(pairs.live[idx], dev))
+        t = torch.as_tensor(idx, device=dev)
+        logits = model.decode(feats, size)  # (B, 1, H, W)
+        return change_loss(config, logits, change[t], valid[t])
+
+    params = [p for p in model.decoder.parameters()]
+    with _seeded_torch(child_seed(seed, "detect", "retrain", "torch"), dev):
+        _optimise(params, config, config.retrain_iterations, step, "retrain", progress)
+    return model.eval()
+
+
+def predict(
+    model: CSCDNet, ref: np.ndarray, live: np.ndarray, batch_size: int = 32
+) -> np.ndarray:
+    """Change probabilities (B, H, W) float32 of uint8 (B, H, W, 3) pairs (eval mode, no grad)."""
+    if ref.shape != live.shape:
+        raise ValueError(f"ref {ref.shape} and live {live.shape} must have one shape")
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    dev = next(model.parameters()).device
+    was_training = model.training
+    model.eval()
+    out = []
+    with torch.inference_mode():
+        for s in range(0, len(ref), batch_size):
+            r = images_to_tensor(ref[s : s + batch_size], dev)
+            v = images_to_tensor(live[s : s + batch_size], dev)
+            out.append(torch.sigmoid(model(r, v))[:, 0].float().cpu().numpy())
+    model.train(was_training)
+    if not out:
+        return np.zeros((0, *ref.shape[1:3]), np.float32)
+    return np.concatenate(out).astype(np.float32, copy=False)

@@ -1,0 +1,120 @@
+"""Training: reproducibility, learning, frozen-encoder retraining, cache vs naive."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+import lcd.detect.train as train_mod
+from lcd.data.pairs import PairBatch
+from lcd.detect.config import DetectorConfig
+from lcd.detect.cscd import CSCDNet
+from lcd.detect.toy import toy_pairs, toy_sampler
+from lcd.detect.train import predict, retrain_decoder, train_generation1
+from lcd.metrics import pooled_scores
+from lcd.seeding import child_rng
+
+
+def _f(model: CSCDNet, pairs: PairBatch) -> float:
+    prob = predict(model, pairs.ref, pairs.live, batch_size=16)
+    return pooled_scores(prob > 0.5, pairs.change, pairs.valid).f_score
+
+
+def _states_equal(a: torch.nn.Module, b: torch.nn.Module) -> bool:
+    sa, sb = a.state_dict(), b.state_dict()
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+def test_generation1_is_bit_reproducible(tiny_cfg: DetectorConfig) -> None:
+    cfg = dataclasses.replace(tiny_cfg, gen1_iterations=4)
+    sampler = toy_sampler(cfg.height, cfg.width)
+    a = train_generation1(cfg, sampler, seed=5, progress=False)
+    b = train_generation1(cfg, sampler, seed=5, progress=False)
+    c = train_generation1(cfg, sampler, seed=6, progress=False)
+    assert _states_equal(a, b)
+    assert not _states_equal(a, c)
+
+
+def test_tiny_preset_learns_toy_rectangles(trained_tiny: CSCDNet, toy_test_pairs) -> None:
+    valid = toy_test_pairs.valid
+    chance = pooled_scores(valid, toy_test_pairs.change, valid).f_score  # flag every pixel
+    f = _f(trained_tiny, toy_test_pairs)
+    assert f > max(0.25, 2.5 * chance), (f, chance)
+
+
+def test_retrain_freezes_encoder_and_changes_decoder(
+    trained_tiny: CSCDNet, tiny_cfg: DetectorConfig
+) -> None:
+    pairs = toy_pairs(child_rng(2, "retrain"), 16, tiny_cfg.height, tiny_cfg.width)
+    cfg = dataclasses.replace(tiny_cfg, retrain_iterations=5)
+    before = {k: v.clone() for k, v in trained_tiny.state_dict().items()}
+    new = retrain_decoder(trained_tiny, cfg, pairs, seed=0, progress=False)
+    assert all(torch.equal(before[k], v) for k, v in trained_tiny.state_dict().items())  # input kept
+    for enc_old, enc_new in zip(trained_tiny.encoders(), new.encoders(), strict=True):
+        assert _states_equal(enc_old, enc_new)  # weights and BN running stats
+    old_dec, new_dec = trained_tiny.decoder.state_dict(), new.decoder.state_dict()
+    assert any(not torch.equal(old_dec[k], new_dec[k]) for k in old_dec)
+    assert new.encoder_frozen
+
+
+def test_cached_and_naive_retraining_agree(
+    trained_tiny: CSCDNet, tiny_cfg: DetectorConfig, toy_test_pairs: PairBatch
+) -> None:
+    pairs = toy_pairs(child_rng(3, "retrain"), 24, tiny_cfg.height, tiny_cfg.width)
+    cached = retrain_decoder(trained_tiny, tiny_cfg, pairs, seed=1, use_cache=True, progress=False)
+    naive = retrain_decoder(trained_tiny, tiny_cfg, pairs, seed=1, use_cache=False, progress=False)
+    f_cached, f_naive = _f(cached, toy_test_pairs), _f(naive, toy_test_pairs)
+    assert abs(f_cached - f_naive) < 0.02, (f_cached, f_naive)
+    exact = dataclasses.replace(tiny_cfg, cache_dtype="float32", retrain_iterations=5)
+    a = retrain_decoder(trained_tiny, exact, pairs, seed=1, use_cache=True, progress=False)
+    b = retrain_decoder(trained_tiny, exact, pairs, seed=1, use_cache=False, progress=False)
+    for (k, va), vb in zip(a.decoder.state_dict().items(), b.decoder.state_dict().values(),
+                           strict=True):
+        torch.testing.assert_close(va, vb, rtol=1e-4, atol=1e-5, msg=k)
+
+
+def test_retrain_rejects_other_architecture_and_huge_cache(
+    trained_tiny: CSCDNet, tiny_cfg: DetectorConfig
+) -> None:
+    pairs = toy_pairs(child_rng(4, "x"), 4, tiny_cfg.height, tiny_cfg.width)
+    with pytest.raises(ValueError, match="decoder_depth"):
+        retrain_decoder(trained_tiny, dataclasses.replace(tiny_cfg, decoder_depth=2), pairs, 0)
+    with pytest.raises(ValueError, match="max_cache_bytes"):
+        retrain_decoder(trained_tiny, tiny_cfg, pairs, 0, progress=False, max_cache_bytes=1000)
+
+
+def test_non_finite_loss_stops_with_iteration(tiny_cfg: DetectorConfig, monkeypatch) -> None:
+    calls = {"n": 0}
+    real = train_mod.change_loss
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        loss = real(*args, **kwargs)
+        return loss * float("nan") if calls["n"] == 3 else loss
+
+    monkeypatch.setattr(train_mod, "change_loss", flaky)
+    cfg = dataclasses.replace(tiny_cfg, gen1_iterations=5)
+    with pytest.raises(FloatingPointError, match="iteration 2"):
+        train_generation1(cfg, toy_sampler(cfg.height, cfg.width), 0, progress=False)
+
+
+def test_sampler_batch_is_checked(tiny_cfg: DetectorConfig) -> None:
+    def wrong_size(rng: np.random.Generator, n: int) -> PairBatch:
+        return toy_pairs(rng, n, 32, 32)
+
+    with pytest.raises(ValueError, match="config expects 64x48"):
+        train_generation1(tiny_cfg, wrong_size, 0, progress=False)
+
+
+def test_predict_probabilities(trained_tiny: CSCDNet, toy_test_pairs: PairBatch) -> None:
+    trained_tiny.train()
+    prob = predict(trained_tiny, toy_test_pairs.ref[:5], toy_test_pairs.live[:5], batch_size=2)
+    assert trained_tiny.training  # mode restored
+    trained_tiny.eval()
+    assert prob.shape == (5, 48, 64) and prob.dtype == np.float32
+    assert (prob >= 0).all() and (prob <= 1).all()
+    with pytest.raises(ValueError, match="uint8"):
+        predict(trained_tiny, toy_test_pairs.ref[:1].astype(float), toy_test_pairs.live[:1])
