@@ -54,7 +54,7 @@ class AlignConfig:
     seed: int = 0  # USAC sampling seed (fixed, so results are reproducible)
     min_inliers: int = 10  # keypoint matches a homography must explain
     min_inlier_ratio: float = 0.3  # inliers / ratio-test matches
-    min_inlier_spread: float = 0.15  # fraction of the image the inliers' convex hull must cover
+    min_inlier_spread: float = 0.05  # fraction of the image the inliers' convex hull must cover
     max_corner_shift: float = 0.25  # fraction of the image diagonal an image corner may move
     max_area_change: float = 1.5  # the warped image area may change by at most this factor
     ecc_motion: str = "homography"  # "affine" or "homography"
