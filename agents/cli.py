@@ -1,0 +1,73 @@
+"""The ``lcd`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from lcd.sim.config import PRESETS, WORKSPACE_KINDS, check_workspace_kind
+
+
+def _cmd_sim(args: argparse.Namespace) -> int:
+    from lcd.sim.export import export_workspace
+    from lcd.sim.simulator import Workspace
+
+    kinds = list(WORKSPACE_KINDS) if args.workspace == "all" else [check_workspace_kind(args.workspace)]
+    out = Path(args.out)
+    for kind in kinds:
+        t0 = time.perf_counter()
+        root = out / kind if len(kinds) > 1 else out
+        with Workspace(kind, seed=args.seed, preset=args.preset) as ws:
+            export_workspace(
+                ws,
+                root,
+                extra_rounds=args.extra_rounds,
+                extra_groups=args.extra_groups,
+                sheet_frames=args.sheet_frames,
+                overwrite=args.overwrite,
+                progress=not args.quiet,
+            )
+            n = len(ws.route)
+        print(
+            f"{ws.code}: wrote {root} ({n} frames per round, {time.perf_counter() - t0:.1f} s); "
+            f"contact sheet: {root / 'contact_sheet.png'}"
+        )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="lcd", description="Lifelong change detection.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("sim", help="render a simulated workspace as a folder dataset with a contact sheet")
+    sim.add_argument(
+        "--workspace",
+        default="living_room",
+        help=f"one of {', '.join(WORKSPACE_KINDS)} (or CS, CR, LR, COR), or 'all'",
+    )
+    sim.add_argument(
+        "--seed", type=int, default=0, help="decides the room, placements, lighting and pose errors"
+    )
+    sim.add_argument("--preset", default="quick", choices=PRESETS)
+    sim.add_argument("--out", required=True, help="output folder (one sub-folder per workspace with 'all')")
+    sim.add_argument("--extra-rounds", type=int, default=0, help="further live rounds for long lifelong runs")
+    sim.add_argument("--extra-groups", default="mixed", choices=("1", "2", "mixed", "alternate"))
+    sim.add_argument("--sheet-frames", type=int, default=6, help="frames on the contact sheet")
+    sim.add_argument("--overwrite", action="store_true", help="replace an existing dataset folder")
+    sim.add_argument("--quiet", action="store_true", help="no progress bars")
+    sim.set_defaults(func=_cmd_sim)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ValueError, FileExistsError, RuntimeError) as exc:
+        print(f"lcd {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

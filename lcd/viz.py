@@ -1,0 +1,70 @@
+"""Pictures a person looks at: contact sheets of reference, live and change overlays."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from lcd.data.types import Frame
+
+OVERLAY_RGB = (255, 40, 40)
+
+
+def overlay(
+    rgb: np.ndarray, mask: np.ndarray, colour: tuple[int, int, int] = OVERLAY_RGB, alpha: float = 0.6
+) -> np.ndarray:
+    """``rgb`` with ``mask`` painted over it in ``colour`` and its outline drawn."""
+    out = rgb.copy()
+    if mask.any():
+        sel = mask.astype(bool)
+        out[sel] = (alpha * np.array(colour) + (1 - alpha) * out[sel]).astype(np.uint8)
+        contours, _ = cv2.findContours(sel.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(out, contours, -1, colour, 1)
+    return out
+
+
+def _label(img: np.ndarray, text: str) -> np.ndarray:
+    bar = np.full((18, img.shape[1], 3), 255, np.uint8)
+    cv2.putText(bar, text, (3, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    return np.vstack([bar, img])
+
+
+def contact_sheet(pairs: list[tuple[Frame, Frame]], title: str = "", min_width: int = 240) -> np.ndarray:
+    """One row per (reference, live) pair: reference | live | change mask over live.
+
+    Small images are upscaled (nearest neighbour) to at least ``min_width``
+    pixels per panel so that a person can see the objects.
+    """
+    if not pairs:
+        raise ValueError("contact_sheet needs at least one (reference, live) pair")
+    rows = []
+    for ref, live in pairs:
+        scale = max(1, int(np.ceil(min_width / live.rgb.shape[1])))
+        up = (
+            (lambda a: cv2.resize(a, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST))
+            if scale > 1
+            else (lambda a: a)
+        )
+        mask = live.change_mask if live.change_mask is not None else np.zeros(live.rgb.shape[:2], bool)
+        area = int(mask.sum())
+        panels = [
+            _label(up(ref.rgb), f"reference #{ref.index}"),
+            _label(up(live.rgb), f"live #{live.index}"),
+            _label(overlay(up(live.rgb), up(mask.astype(np.uint8)) > 0), f"change: {area} px"),
+        ]
+        rows.append(np.hstack(panels))
+    sheet = np.vstack(rows)
+    return _label(sheet, title) if title else sheet
+
+
+def pick_frames(frames: list[Frame] | tuple[Frame, ...], n: int) -> list[Frame]:
+    """Up to ``n`` frames showing change, spread over the drive (most change first within each part)."""
+    with_change = [f for f in frames if f.change_mask is not None and f.change_mask.any()]
+    pool = with_change or list(frames)
+    if len(pool) <= n:
+        return list(pool)
+    chunks = np.array_split(np.arange(len(pool)), n)
+    return [
+        max((pool[i] for i in c), key=lambda f: 0 if f.change_mask is None else int(f.change_mask.sum()))
+        for c in chunks
+    ]
