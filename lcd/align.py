@@ -68,13 +68,9 @@ class AlignConfig:
 
     def __post_init__(self) -> None:
         if self.ecc_motion not in ("affine", "homography"):
-            raise ValueError(
-                f"ecc_motion must be 'affine' or 'homography', got {self.ecc_motion!r}"
-            )
+            raise ValueError(f"ecc_motion must be 'affine' or 'homography', got {self.ecc_motion!r}")
         if self.flow_preset not in _DIS_PRESETS:
-            raise ValueError(
-                f"flow_preset must be one of {tuple(_DIS_PRESETS)}, got {self.flow_preset!r}"
-            )
+            raise ValueError(f"flow_preset must be one of {tuple(_DIS_PRESETS)}, got {self.flow_preset!r}")
         if not 0.0 < self.ratio <= 1.0:
             raise ValueError(f"ratio must be in (0, 1], got {self.ratio}")
         if not 0.0 <= self.min_inlier_ratio <= 1.0:
@@ -137,9 +133,7 @@ class Alignment:
 def _check_images(ref: np.ndarray, live: np.ndarray) -> None:
     for name, img in (("ref", ref), ("live", live)):
         if not isinstance(img, np.ndarray) or img.dtype != np.uint8:
-            raise ValueError(
-                f"{name} must be a uint8 array, got {getattr(img, 'dtype', type(img))}"
-            )
+            raise ValueError(f"{name} must be a uint8 array, got {getattr(img, 'dtype', type(img))}")
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"{name} must be (H, W, 3), got {img.shape}")
     if ref.shape != live.shape:
@@ -222,9 +216,7 @@ def _finish(
 ) -> Alignment:
     diff = np.where(valid, diff, np.float32(0.0))
     residual = float(diff[valid].mean()) if valid.any() else 0.0
-    return Alignment(
-        warped, valid, h, method, float(inlier_ratio), residual, diff, flow, tuple(notes)
-    )
+    return Alignment(warped, valid, h, method, float(inlier_ratio), residual, diff, flow, tuple(notes))
 
 
 # ----------------------------------------------------------------------------- keypoints
@@ -348,9 +340,7 @@ def _ecc_homography(
     return h, ""
 
 
-def _polish(
-    ref: np.ndarray, live: np.ndarray, h: np.ndarray, config: AlignConfig
-) -> np.ndarray | None:
+def _polish(ref: np.ndarray, live: np.ndarray, h: np.ndarray, config: AlignConfig) -> np.ndarray | None:
     """A keypoint homography refined by full-resolution ECC (None if ECC fails or drifts).
 
     The refinement is dropped if any image corner moves by more than

@@ -58,9 +58,7 @@ class BaselineConfig:
 def _check(ref: np.ndarray, live: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
     for name, img in (("ref", ref), ("live", live)):
         if not isinstance(img, np.ndarray) or img.dtype != np.uint8:
-            raise ValueError(
-                f"{name} must be a uint8 array, got {getattr(img, 'dtype', type(img))}"
-            )
+            raise ValueError(f"{name} must be a uint8 array, got {getattr(img, 'dtype', type(img))}")
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"{name} must be (H, W, 3), got {img.shape}")
     if ref.shape != live.shape:
@@ -190,14 +188,10 @@ def classical_change_batch(
     """
     refs, lives = np.asarray(refs), np.asarray(lives)
     if refs.ndim != 4 or refs.shape != lives.shape:
-        raise ValueError(
-            f"refs and lives must both be (B, H, W, 3), got {refs.shape} and {lives.shape}"
-        )
+        raise ValueError(f"refs and lives must both be (B, H, W, 3), got {refs.shape} and {lives.shape}")
     if valids is not None and np.asarray(valids).shape != refs.shape[:3]:
         raise ValueError(f"valids must be {refs.shape[:3]}, got {np.asarray(valids).shape}")
     masks = np.zeros(refs.shape[:3], dtype=bool)
     for i in range(refs.shape[0]):
-        masks[i] = classical_change(
-            refs[i], lives[i], None if valids is None else valids[i], config
-        )
+        masks[i] = classical_change(refs[i], lives[i], None if valids is None else valids[i], config)
     return masks

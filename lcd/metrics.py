@@ -67,9 +67,7 @@ def _check_mask(name: str, arr: np.ndarray) -> np.ndarray:
     return arr
 
 
-def confusion(
-    pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None
-) -> tuple[int, int, int]:
+def confusion(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int, int]:
     """Pixel counts (tp, fp, fn) of a predicted change mask against the truth.
 
     Args:
@@ -143,9 +141,7 @@ def _per_image_counts(
     pred_list = _as_list("preds", preds)
     gt_list = _as_list("gts", gts)
     if len(pred_list) != len(gt_list):
-        raise ValueError(
-            f"preds and gts must hold as many images, got {len(pred_list)} and {len(gt_list)}"
-        )
+        raise ValueError(f"preds and gts must hold as many images, got {len(pred_list)} and {len(gt_list)}")
     if not pred_list:
         raise ValueError("preds is empty: need at least one image to score")
     if valids is None:
@@ -154,8 +150,7 @@ def _per_image_counts(
         valid_list = list(_as_list("valids", valids))
         if len(valid_list) != len(pred_list):
             raise ValueError(
-                f"valids must hold as many images as preds ({len(pred_list)}), "
-                f"got {len(valid_list)}"
+                f"valids must hold as many images as preds ({len(pred_list)}), got {len(valid_list)}"
             )
     return [confusion(p, g, v) for p, g, v in zip(pred_list, gt_list, valid_list, strict=True)]
 

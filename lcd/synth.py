@@ -135,9 +135,7 @@ def _as_background_list(backgrounds: Backgrounds) -> list[np.ndarray]:
     for i, bg in enumerate(items):
         _check_background(bg, f"backgrounds[{i}]")
         if bg.shape != items[0].shape:
-            raise ValueError(
-                f"backgrounds must share one size, got {items[0].shape} and {bg.shape} at {i}"
-            )
+            raise ValueError(f"backgrounds must share one size, got {items[0].shape} and {bg.shape} at {i}")
     return items
 
 
@@ -268,9 +266,7 @@ def _paste_objects(
 # ----------------------------------------------------------------------------- live jitter
 
 
-def _jitter_matrix(
-    rng: np.random.Generator, config: SynthConfig, height: int, width: int
-) -> np.ndarray:
+def _jitter_matrix(rng: np.random.Generator, config: SynthConfig, height: int, width: int) -> np.ndarray:
     """A 2x3 affine: rotation and scale about the image centre, then a shift."""
     dx, dy = rng.uniform(-config.shift_px, config.shift_px, size=2)
     angle = rng.uniform(-config.jitter_rotation_deg, config.jitter_rotation_deg)
@@ -286,13 +282,9 @@ def _warp_live(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     height, width = alpha.shape
     size = (width, height)
-    live = cv2.warpAffine(
-        live, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101
-    )
+    live = cv2.warpAffine(live, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
     if alpha.any():
-        alpha = cv2.warpAffine(
-            alpha, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
-        )
+        alpha = cv2.warpAffine(alpha, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
     ones = np.full((height, width), 255, dtype=np.uint8)
     defined = cv2.warpAffine(
         ones, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0
@@ -397,9 +389,9 @@ def make_sampler(
 ) -> Sampler:
     """A function ``(rng, n) -> PairBatch`` for the detector's training loop.
 
-    The inputs are validated once here; the sampler holds its own copies of
-    the background list and prior list, so later changes to the caller's lists
-    do not leak into training.
+    The inputs are validated once here. The sampler keeps its own lists of
+    frames and priors (adding to or removing from the caller's lists later
+    does not change it), but not copies of the pixel arrays.
     """
     frames = _as_background_list(backgrounds)
     _check_priors(priors)

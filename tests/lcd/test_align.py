@@ -33,16 +33,12 @@ def _true_homography(width: int) -> np.ndarray:
 def _pair(height: int, width: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ref = _textured(height, width, seed)
     h_true = _true_homography(width)
-    live = cv2.warpPerspective(
-        ref, np.linalg.inv(h_true), (width, height), borderMode=cv2.BORDER_REFLECT
-    )
+    live = cv2.warpPerspective(ref, np.linalg.inv(h_true), (width, height), borderMode=cv2.BORDER_REFLECT)
     return ref, live, h_true
 
 
 def _corner_error(h_est: np.ndarray, h_true: np.ndarray, height: int, width: int) -> float:
-    corners = np.array(
-        [[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]], np.float64
-    )
+    corners = np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]], np.float64)
     a = cv2.perspectiveTransform(corners[None], h_est)[0]
     b = cv2.perspectiveTransform(corners[None], h_true)[0]
     return float(np.linalg.norm(a - b, axis=1).max())

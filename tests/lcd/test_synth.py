@@ -52,9 +52,7 @@ def background() -> np.ndarray:
 @pytest.mark.parametrize("seed", range(4))
 def test_hard_edges_mask_is_exactly_the_changed_pixels(background: np.ndarray, seed: int) -> None:
     priors = [_ellipse_prior(), _textured_prior(np.random.default_rng(seed))]
-    ref, live, change, valid = synthesize_pair(
-        background, priors, np.random.default_rng(seed), PLAIN
-    )
+    ref, live, change, valid = synthesize_pair(background, priors, np.random.default_rng(seed), PLAIN)
     assert np.array_equal(ref, background)
     assert valid.all()
     assert change.any()
@@ -68,15 +66,9 @@ def test_hard_edges_mask_is_exactly_the_changed_pixels(background: np.ndarray, s
 def test_determinism(background: np.ndarray) -> None:
     priors = [_ellipse_prior(), _textured_prior(np.random.default_rng(1))]
     config = SynthConfig(feather_sigma=0.7)
-    a = synthesize_batch(
-        [background, background[::-1].copy()], priors, np.random.default_rng(5), 6, config
-    )
-    b = synthesize_batch(
-        [background, background[::-1].copy()], priors, np.random.default_rng(5), 6, config
-    )
-    c = synthesize_batch(
-        [background, background[::-1].copy()], priors, np.random.default_rng(6), 6, config
-    )
+    a = synthesize_batch([background, background[::-1].copy()], priors, np.random.default_rng(5), 6, config)
+    b = synthesize_batch([background, background[::-1].copy()], priors, np.random.default_rng(5), 6, config)
+    c = synthesize_batch([background, background[::-1].copy()], priors, np.random.default_rng(6), 6, config)
     for name in ("ref", "live", "change", "valid"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert not np.array_equal(a.live, c.live)
@@ -84,9 +76,7 @@ def test_determinism(background: np.ndarray) -> None:
 
 def test_negatives_have_empty_masks(background: np.ndarray) -> None:
     config = dataclasses.replace(PLAIN, negative_prob=1.0)
-    batch = synthesize_batch(
-        background[None], [_ellipse_prior()], np.random.default_rng(0), 5, config
-    )
+    batch = synthesize_batch(background[None], [_ellipse_prior()], np.random.default_rng(0), 5, config)
     assert not batch.change.any()
     assert np.array_equal(batch.live, batch.ref)
     jittered = synthesize_batch(
@@ -118,9 +108,7 @@ def test_affine_jitter_mask_follows_live_and_valid_excludes_border() -> None:
 
 
 def test_size_scales_with_image_height() -> None:
-    config = dataclasses.replace(
-        PLAIN, size_range=(0.1, 0.1), rotation_deg=0.0, objects_per_pair=(1, 1)
-    )
+    config = dataclasses.replace(PLAIN, size_range=(0.1, 0.1), rotation_deg=0.0, objects_per_pair=(1, 1))
     for height, width in ((48, 64), (96, 128), (192, 256)):
         bg = np.zeros((height, width, 3), dtype=np.uint8)
         _, _, change, _ = synthesize_pair(bg, [_ellipse_prior()], np.random.default_rng(0), config)
@@ -131,12 +119,8 @@ def test_size_scales_with_image_height() -> None:
 def test_feathered_edges_blend_beyond_the_mask(background: np.ndarray) -> None:
     hard = dataclasses.replace(PLAIN, rotation_deg=0.0, size_range=(0.3, 0.3))
     soft = dataclasses.replace(hard, feather_sigma=1.5)
-    _, live_h, change_h, _ = synthesize_pair(
-        background, [_ellipse_prior()], np.random.default_rng(2), hard
-    )
-    _, live_s, change_s, _ = synthesize_pair(
-        background, [_ellipse_prior()], np.random.default_rng(2), soft
-    )
+    _, live_h, change_h, _ = synthesize_pair(background, [_ellipse_prior()], np.random.default_rng(2), hard)
+    _, live_s, change_s, _ = synthesize_pair(background, [_ellipse_prior()], np.random.default_rng(2), soft)
     assert abs(int(change_s.sum()) - int(change_h.sum())) <= 0.2 * change_h.sum()
     differs = (live_s != background).any(axis=2)
     assert (differs & ~change_s).any()  # the fringe with alpha < 0.5 blends unlabelled
