@@ -75,5 +75,6 @@ def batches(n: int, batch_size: int, rng: np.random.Generator) -> list[np.ndarra
     order = rng.permutation(n)
     out = [order[i : i + batch_size] for i in range(0, n, batch_size)]
     if len(out) > 1 and len(out[-1]) == 1:
-        out[-2] = np.concatenate([out[-2], out.pop()])
+        last = out.pop()
+        out[-1] = np.concatenate([out[-1], last])
     return out
