@@ -29,6 +29,12 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
     return np.vstack([bar, img])
 
 
+def _upscale(img: np.ndarray, scale: int) -> np.ndarray:
+    if scale == 1:
+        return img
+    return cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+
+
 def contact_sheet(pairs: list[tuple[Frame, Frame]], title: str = "", min_width: int = 240) -> np.ndarray:
     """One row per (reference, live) pair: reference | live | change mask over live.
 
@@ -40,17 +46,12 @@ def contact_sheet(pairs: list[tuple[Frame, Frame]], title: str = "", min_width: 
     rows = []
     for ref, live in pairs:
         scale = max(1, int(np.ceil(min_width / live.rgb.shape[1])))
-        up = (
-            (lambda a: cv2.resize(a, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST))
-            if scale > 1
-            else (lambda a: a)
-        )
         mask = live.change_mask if live.change_mask is not None else np.zeros(live.rgb.shape[:2], bool)
         area = int(mask.sum())
         panels = [
-            _label(up(ref.rgb), f"reference #{ref.index}"),
-            _label(up(live.rgb), f"live #{live.index}"),
-            _label(overlay(up(live.rgb), up(mask.astype(np.uint8)) > 0), f"change: {area} px"),
+            _label(_upscale(ref.rgb, scale), f"reference #{ref.index}"),
+            _label(_upscale(live.rgb, scale), f"live #{live.index}"),
+            _label(overlay(_upscale(live.rgb, scale), _upscale(mask.astype(np.uint8), scale) > 0), f"change: {area} px"),
         ]
         rows.append(np.hstack(panels))
     sheet = np.vstack(rows)

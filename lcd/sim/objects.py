@@ -104,7 +104,7 @@ def _smartphone(rng, name, x, y, z, yaw) -> ObjectModel:
 def _cable(rng, name, x, y, z, yaw) -> ObjectModel:
     radius = rng.uniform(0.002, 0.003)
     n_seg = int(rng.integers(12, 20))
-    seg = rng.uniform(0.8, 1.2) / n_seg
+    seg = rng.uniform(0.5, 0.9) / n_seg
     colour = (0.95, 0.95, 0.93, 1.0) if rng.random() < 0.5 else (0.05, 0.05, 0.05, 1.0)
     heading, px, py = yaw, 0.0, 0.0
     pts = []
@@ -190,7 +190,7 @@ BUILDERS: dict[str, Builder] = {
 # Radius (metres) of the footprint each category needs free around its centre.
 FOOTPRINT_RADIUS = {
     "smartphone": 0.09,
-    "cable": 0.45,
+    "cable": 0.25,
     "notepad": 0.13,
     "pen": 0.08,
     "handkerchief": 0.16,

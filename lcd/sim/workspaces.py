@@ -22,7 +22,7 @@ WALL_HEIGHT = 2.6  # metres
 
 def convenience_store(b: SceneBuilder) -> Layout:
     rng = b.rng
-    n_units = int(rng.integers(1, 3))
+    n_units = int(rng.integers(2, 4))
     aisle, unit_depth, wall_depth = rng.uniform(1.2, 1.5), rng.uniform(0.6, 0.8), 0.45
     width = 2 * wall_depth + n_units * unit_depth + (n_units + 1) * aisle
     unit_len = rng.uniform(3.0, 4.5)
