@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from lcd.detect.resnet import ResNet
+from lcd.device import get_device
 from lcd.priors.edges import edge_images
 from lcd.priors.filter_config import FilterConfig, filter_config
 from lcd.priors.filter_data import batches, sample_background_crops
@@ -50,7 +51,9 @@ class EdgeClassifier(nn.Module):
         return self.head(features.mean(dim=(2, 3))).squeeze(1)
 
 
-def _recalibrate_batch_norm(model: nn.Module, data: torch.Tensor, batch_size: int) -> None:
+def _recalibrate_batch_norm(
+    model: nn.Module, data: torch.Tensor, batch_size: int, device: torch.device
+) -> None:
     """Set batch-norm running statistics to their exact average over ``data``; leave eval mode.
 
     With few training steps the exponential running averages still lag the final
@@ -66,7 +69,7 @@ def _recalibrate_batch_norm(model: nn.Module, data: torch.Tensor, batch_size: in
     with torch.no_grad():
         for i in range(0, len(data), batch_size):
             if len(data) - i >= 2:  # a batch of one has no variance
-                model(data[i : i + batch_size])
+                model(data[i : i + batch_size].to(device))
     for m, momentum in zip(norms, saved, strict=True):
         m.momentum = momentum
     model.eval()
@@ -98,10 +101,13 @@ class PriorFilter:
 
     Args:
         config: a :class:`FilterConfig`, e.g. ``filter_config("tiny")``.
+        device: torch device preference for :func:`lcd.device.get_device` ("cpu", "auto",
+            "cuda"). The reproducibility guarantee is for "cpu", the default.
     """
 
-    def __init__(self, config: FilterConfig | None = None) -> None:
+    def __init__(self, config: FilterConfig | None = None, device: str = "cpu") -> None:
         self.config = config or filter_config("paper")
+        self.device = get_device(device)
         self.model: EdgeClassifier | None = None
         self.report: FitReport | None = None
 
@@ -162,7 +168,7 @@ class PriorFilter:
         cfg = self.config
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(int(rng.integers(2**63 - 1)))
-            model = EdgeClassifier(cfg)
+            model = EdgeClassifier(cfg).to(self.device)
         optimiser = torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=cfg.momentum,
                                     weight_decay=cfg.weight_decay)  # fmt: skip
         loss_fn = nn.BCEWithLogitsLoss(reduction="sum")
@@ -172,11 +178,11 @@ class PriorFilter:
         for epoch in range(cfg.epochs):
             total, correct = 0.0, 0
             for step, idx in enumerate(batches(len(y), cfg.batch_size, rng)):
-                xb = data[torch.from_numpy(idx)]
+                xb = data[torch.from_numpy(idx)].to(self.device)
                 if cfg.flip:
                     flips = torch.from_numpy(rng.random(len(idx)) < 0.5)
                     xb = torch.where(flips[:, None, None, None], xb.flip(3), xb)
-                yb = target[torch.from_numpy(idx)]
+                yb = target[torch.from_numpy(idx)].to(self.device)
                 logits = model(xb)
                 loss = loss_fn(logits, yb)
                 if not torch.isfinite(loss):
@@ -191,7 +197,7 @@ class PriorFilter:
                 correct += int(((logits.detach() > 0) == (yb > 0.5)).sum())
             losses.append(total / len(y))
             accs.append(correct / len(y))
-        _recalibrate_batch_norm(model, data, cfg.batch_size)
+        _recalibrate_batch_norm(model, data, cfg.batch_size, self.device)
         self.model = model
         return tuple(losses), tuple(accs)
 
@@ -208,7 +214,7 @@ class PriorFilter:
         x = torch.from_numpy(self._edges(list(items))).unsqueeze(1)
         self.model.eval()
         with torch.no_grad():
-            probs = [torch.sigmoid(self.model(x[i : i + batch_size]))
+            probs = [torch.sigmoid(self.model(x[i : i + batch_size].to(self.device))).cpu()
                      for i in range(0, len(x), batch_size)]  # fmt: skip
         return torch.cat(probs).double().numpy()
 
@@ -239,7 +245,7 @@ class PriorFilter:
         return directory
 
     @classmethod
-    def load(cls, directory: str | Path) -> PriorFilter:
+    def load(cls, directory: str | Path, device: str = "cpu") -> PriorFilter:
         """Read a filter written by :meth:`save` (weights via ``torch.load(weights_only=True)``)."""
         directory = Path(directory)
         for name in (_WEIGHTS, _CONFIG):
@@ -248,10 +254,9 @@ class PriorFilter:
         meta = json.loads((directory / _CONFIG).read_text())
         if not isinstance(meta, dict) or "config" not in meta:
             raise ValueError(f"{directory / _CONFIG} has no 'config' entry")
-        out = cls(FilterConfig.from_dict(meta["config"]))
+        out = cls(FilterConfig.from_dict(meta["config"]), device)
         model = EdgeClassifier(out.config)
         state = torch.load(directory / _WEIGHTS, map_location="cpu", weights_only=True)
         model.load_state_dict(state)
-        model.eval()
-        out.model = model
+        out.model = model.to(out.device).eval()
         return out

@@ -40,7 +40,7 @@ def _capsule(a: np.ndarray, b: np.ndarray, radius: float, rgba) -> Part:
 
 def _metal_or_plastic(rng: np.random.Generator) -> tuple[float, ...]:
     if rng.random() < 0.65:
-        return hsv(rng.uniform(0.55, 0.65), rng.uniform(0.0, 0.08), rng.uniform(0.6, 0.85))
+        return hsv(rng.uniform(0.55, 0.65), rng.uniform(0.0, 0.08), rng.uniform(0.45, 0.75))
     return hsv(rng.random(), rng.uniform(0.5, 0.9), rng.uniform(0.6, 0.95))
 
 
@@ -48,9 +48,11 @@ def apple(rng: np.random.Generator) -> list[Part]:
     r = rng.uniform(0.035, 0.045)
     rz = r * rng.uniform(0.8, 0.95)
     family = rng.choice(3, p=[0.6, 0.25, 0.15])
-    base = [hsv(rng.uniform(-0.02, 0.02), rng.uniform(0.7, 0.9), rng.uniform(0.55, 0.85)),
-            hsv(rng.uniform(0.2, 0.28), rng.uniform(0.6, 0.8), rng.uniform(0.6, 0.85)),
-            hsv(rng.uniform(0.12, 0.15), rng.uniform(0.6, 0.85), rng.uniform(0.8, 0.95))][family]
+    base = [
+        hsv(rng.uniform(-0.02, 0.02), rng.uniform(0.7, 0.9), rng.uniform(0.55, 0.85)),
+        hsv(rng.uniform(0.2, 0.28), rng.uniform(0.6, 0.8), rng.uniform(0.6, 0.85)),
+        hsv(rng.uniform(0.12, 0.15), rng.uniform(0.6, 0.85), rng.uniform(0.8, 0.95)),
+    ][family]
     parts = [Part("mesh", _WHITE, mesh=ellipsoid((r, r, rz)), texture=apple_skin(base[:3], rng))]
     tilt = quat_axis_angle((1, 0, 0), rng.uniform(-0.4, 0.4))
     stem = rng.uniform(0.012, 0.02)
@@ -65,8 +67,13 @@ def apple(rng: np.random.Generator) -> list[Part]:
 
 def bottle(rng: np.random.Generator) -> list[Part]:
     r, h = rng.uniform(0.028, 0.04), rng.uniform(0.12, 0.2)
-    glass = [hsv(0.33, 0.6, 0.45), hsv(0.08, 0.8, 0.4), hsv(0.58, 0.5, 0.8),
-             hsv(0.55, 0.08, 0.92), hsv(rng.random(), 0.7, 0.8)][rng.integers(5)]
+    glass = [
+        hsv(0.33, 0.6, 0.45),
+        hsv(0.08, 0.8, 0.4),
+        hsv(0.58, 0.5, 0.8),
+        hsv(0.55, 0.08, 0.92),
+        hsv(rng.random(), 0.7, 0.8),
+    ][rng.integers(5)]
     neck_r, neck_l = r * rng.uniform(0.3, 0.42), rng.uniform(0.03, 0.05)
     shoulder = r * rng.uniform(0.6, 1.0)
     parts = [
@@ -79,8 +86,15 @@ def bottle(rng: np.random.Generator) -> list[Part]:
     ]  # fmt: skip
     if rng.random() < 0.7:
         band = h * rng.uniform(0.3, 0.5)
-        parts.append(Part("cylinder", hsv(rng.random(), rng.uniform(0.2, 0.9), 0.9),
-                          (0.0, 0.0, h * rng.uniform(0.35, 0.55)), radius=r * 1.04, length=band))
+        parts.append(
+            Part(
+                "cylinder",
+                hsv(rng.random(), rng.uniform(0.2, 0.9), 0.9),
+                (0.0, 0.0, h * rng.uniform(0.35, 0.55)),
+                radius=r * 1.04,
+                length=band,
+            )
+        )
     return parts
 
 
@@ -161,8 +175,14 @@ def cup(rng: np.random.Generator) -> list[Part]:
 
 def handbag(rng: np.random.Generator) -> list[Part]:
     hx, hy, hz = rng.uniform(0.12, 0.16), rng.uniform(0.04, 0.06), rng.uniform(0.08, 0.11)
-    leather = [hsv(0.07, 0.7, 0.45), hsv(0.0, 0.0, 0.15), hsv(0.09, 0.5, 0.75),
-               hsv(0.98, 0.75, 0.6), hsv(0.62, 0.6, 0.35), hsv(rng.random(), 0.5, 0.8)]
+    leather = [
+        hsv(0.07, 0.7, 0.45),
+        hsv(0.0, 0.0, 0.15),
+        hsv(0.09, 0.5, 0.75),
+        hsv(0.98, 0.75, 0.6),
+        hsv(0.62, 0.6, 0.35),
+        hsv(rng.random(), 0.5, 0.8),
+    ]
     colour = leather[rng.integers(len(leather))]
     trim = tuple(c * 0.7 for c in colour[:3]) + (1.0,)
     a = np.linspace(0.15, np.pi - 0.15, 14)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import warnings
 from pathlib import Path
 
@@ -207,3 +208,10 @@ def test_bad_arguments(tmp_path, kwargs):
     path, images = _write_dataset(tmp_path, _valid())
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         load_coco_priors(path, images, ["cup"], **kwargs)
+
+
+def test_missing_pycocotools_names_the_extra(tmp_path, monkeypatch):
+    path, images = _write_dataset(tmp_path, _valid())
+    monkeypatch.setitem(sys.modules, "pycocotools.coco", None)  # makes the import fail
+    with pytest.raises(ImportError, match=r"pip install 'lcd\[coco\]'"):
+        load_coco_priors(path, images, ["cup"])

@@ -1,0 +1,124 @@
+"""Measure the priors' costs and write the bank's contact sheet: ``python -m lcd.priors.measure``.
+
+Prints, as mean ± std over seeds: the time to render one generic prior (per
+render size and per category), and the object prior filter's training time at
+the cheap presets on a fixed workload (generic priors as positives, random
+crops of noise backgrounds as negatives). Torch runs on ``--threads`` threads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from lcd.priors.bank import build_generic_bank, contact_sheet
+from lcd.priors.categories import GENERIC_CATEGORIES
+from lcd.priors.filter import PriorFilter
+from lcd.priors.filter_config import filter_config
+from lcd.seeding import child_rng
+
+
+def _mean_std(values: list[float]) -> str:
+    return f"{np.mean(values):.2f} ± {np.std(values):.2f}"
+
+
+def measure_bank(sizes: list[int], n_per_category: int, seeds: int) -> None:
+    """Print ms per prior, overall and per category, for each render size."""
+    for size in sizes:
+        overall, per_cat = [], defaultdict(list)
+        for seed in range(seeds):
+            start = time.perf_counter()
+            bank = build_generic_bank(n_per_category, child_rng(seed, "measure"), size=size)
+            overall.append(1000 * (time.perf_counter() - start) / len(bank))
+            for prior in bank:
+                per_cat[prior.category].append(1000 * prior.meta["render_s"])
+        print(f"bank size {size}px: {_mean_std(overall)} ms per prior "
+              f"({n_per_category} per category, {seeds} seeds)")  # fmt: skip
+        for name in GENERIC_CATEGORIES:
+            print(f"    {name:12s} {_mean_std(per_cat[name])} ms")
+
+
+def measure_filter(presets: list[str], n_positives: int, seeds: int) -> None:
+    """Print the filter's fit time per preset on ``n_positives`` + as many negatives."""
+    per = -(-n_positives // len(GENERIC_CATEGORIES))
+    positives = build_generic_bank(per, child_rng(0, "measure", "positives"), size=64)
+    rng = child_rng(0, "measure", "backgrounds")
+    backgrounds = [rng.integers(0, 256, (96, 128, 3), dtype=np.uint8) for _ in range(8)]
+    for preset in presets:
+        config = filter_config(preset)
+        seconds, accuracy = [], []
+        for seed in range(seeds):
+            f = PriorFilter(config)
+            report = f.fit(positives, backgrounds=backgrounds, rng=child_rng(seed, "fit"))
+            seconds.append(report.seconds)
+            accuracy.append(report.epoch_accuracy[-1])
+        n = len(positives) * 2
+        print(f"filter {preset}: fit {_mean_std(seconds)} s on {n} edge images, "
+              f"{config.epochs} epochs, {config.edge_size}px, widths {config.widths}; "
+              f"last-epoch train accuracy {_mean_std(accuracy)} ({seeds} seeds)")  # fmt: skip
+
+
+def measure_paper_step(steps: int) -> None:
+    """Print the seconds of one SGD step of the paper network (batch 32, 224x224)."""
+    from lcd.priors.filter import EdgeClassifier
+
+    config = filter_config("paper")
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(0)
+        model = EdgeClassifier(config).train()
+        x = torch.rand(config.batch_size, 1, config.edge_size, config.edge_size)
+    y = torch.ones(config.batch_size)
+    opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum)
+    times = []
+    for _ in range(steps):
+        start = time.perf_counter()
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(model(x), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        times.append(time.perf_counter() - start)
+    print(f"filter paper: one SGD step (batch 32, 224px, ResNet-18) {_mean_std(times)} s "
+          f"({steps} steps)")  # fmt: skip
+
+
+def write_sheet(path: Path, seed: int, columns: int = 5) -> None:
+    """Write a contact sheet, one row per category of ``columns`` priors (crop + mask)."""
+    bank = build_generic_bank(columns, child_rng(seed, "sheet"), size=128)
+    sheet = contact_sheet(bank, columns=columns, cell=72)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR),
+                [cv2.IMWRITE_PNG_COMPRESSION, 9])  # fmt: skip
+    print(f"wrote {path} ({path.stat().st_size // 1024} KiB, {len(bank)} priors)")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--bank-sizes", type=int, nargs="*", default=[64, 128])
+    parser.add_argument("--per-category", type=int, default=10)
+    parser.add_argument("--filter-presets", nargs="*", default=["tiny", "quick"])
+    parser.add_argument("--filter-positives", type=int, default=128)
+    parser.add_argument("--paper-steps", type=int, default=0)
+    parser.add_argument("--sheet", type=Path, default=None)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {args.threads} thread(s)")
+    if args.bank_sizes:
+        measure_bank(args.bank_sizes, args.per_category, args.seeds)
+    if args.filter_presets:
+        measure_filter(args.filter_presets, args.filter_positives, args.seeds)
+    if args.paper_steps:
+        measure_paper_step(args.paper_steps)
+    if args.sheet is not None:
+        write_sheet(args.sheet, seed=0)
+
+
+if __name__ == "__main__":
+    main()
