@@ -18,9 +18,7 @@ GENERIC_CATEGORIES: tuple[str, ...] = (
 """The nine MS-COCO categories the paper uses as generic object priors, in its order."""
 
 
-def check_categories(
-    categories: tuple[str, ...] | list[str], valid: tuple[str, ...]
-) -> tuple[str, ...]:
+def check_categories(categories: tuple[str, ...] | list[str], valid: tuple[str, ...]) -> tuple[str, ...]:
     """Validate requested category names against ``valid``.
 
     Args:

@@ -123,8 +123,7 @@ def _instance_mask(coco, ann: dict[str, Any], info: dict[str, Any], where: str) 
     segm = ann["segmentation"]
     if isinstance(segm, dict) and list(segm["size"]) != [info["height"], info["width"]]:
         raise CocoFormatError(
-            f"{where}: RLE size {segm['size']} differs from the image's "
-            f"[{info['height']}, {info['width']}]"
+            f"{where}: RLE size {segm['size']} differs from the image's [{info['height']}, {info['width']}]"
         )
     with warnings.catch_warnings():
         # pycocotools' Cython decode trips a numpy 2 copy-keyword deprecation; harmless here.
@@ -303,9 +302,7 @@ def load_coco_folder(
                 )
             )
     names = results[0].report.requested
-    counts = {
-        k: {c: sum(getattr(r.report, k)[c] for r in results) for c in names} for k in _COUNT_KEYS
-    }
+    counts = {k: {c: sum(getattr(r.report, k)[c] for r in results) for c in names} for k in _COUNT_KEYS}
     priors: list[ObjectPrior] = []
     for name in names:
         of_name = [p for r in results for p in r.priors if p.category == name]
@@ -314,8 +311,6 @@ def load_coco_folder(
         counts["found"][name] = len(keep)
         priors.extend(keep)
     files = "+".join(r.report.annotation_file for r in results)
-    report = CocoReport(
-        files, names, min_area=min_area, max_per_category=max_per_category, **counts
-    )
+    report = CocoReport(files, names, min_area=min_area, max_per_category=max_per_category, **counts)
     announce(report)
     return CocoLoadResult(priors, report)

@@ -62,8 +62,7 @@ def _check_segmentation(segm: Any, where: str) -> None:
             raise CocoFormatError(f"{where}: RLE segmentation needs 'counts' (list or string)")
     else:
         raise CocoFormatError(
-            f"{where}: 'segmentation' must be a polygon list or an RLE object, "
-            f"got {type(segm).__name__}"
+            f"{where}: 'segmentation' must be a polygon list or an RLE object, got {type(segm).__name__}"
         )
 
 
@@ -87,9 +86,7 @@ def _is_bbox(value: Any) -> bool:
     return isinstance(value, list) and len(value) == 4 and all(_is_number(v) for v in value)
 
 
-def _check_annotations(
-    annotations: list, image_ids: set[int], cat_ids: set[int], name: str
-) -> None:
+def _check_annotations(annotations: list, image_ids: set[int], cat_ids: set[int], name: str) -> None:
     for i, ann in enumerate(annotations):
         where = f"{name}: annotations[{i}]"
         _require(ann, where, "id", _is_int, "an int")

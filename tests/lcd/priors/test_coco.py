@@ -201,9 +201,7 @@ def test_crowd_is_counted_not_loaded(tmp_path):
     assert result.priors == [] and result.report.skipped_crowd == {"cup": 1}
 
 
-@pytest.mark.parametrize(
-    "kwargs", [{"min_area": 0}, {"max_per_category": 0}, {"out_of_image": "drop"}]
-)
+@pytest.mark.parametrize("kwargs", [{"min_area": 0}, {"max_per_category": 0}, {"out_of_image": "drop"}])
 def test_bad_arguments(tmp_path, kwargs):
     path, images = _write_dataset(tmp_path, _valid())
     with pytest.raises(ValueError, match=next(iter(kwargs))):

@@ -155,8 +155,9 @@ def test_background_crops_and_batches():
     assert len(crops) == 20
     for c in crops:
         assert 8 <= c.shape[0] <= 50 and 8 <= c.shape[1] <= 70 and c.dtype == np.uint8
-    again = sample_background_crops(images, 20, [(30, 10), (200, 200)],
-                                    np.random.default_rng(0).spawn(1)[0], (0.5, 2.0), 8)
+    again = sample_background_crops(
+        images, 20, [(30, 10), (200, 200)], np.random.default_rng(0).spawn(1)[0], (0.5, 2.0), 8
+    )
     assert len(again) == 20
     with pytest.raises(ValueError, match=r"backgrounds\[0\]"):
         sample_background_crops([np.zeros((5, 5))], 1, [(3, 3)], rng)
