@@ -16,9 +16,10 @@ Vec3 = tuple[float, float, float]
 class Part:
     """One rigid visual shape of the scene.
 
-    ``shape`` is "box" (``size`` = half extents, metres), "cylinder"
-    (``size`` = (radius, length)), "sphere" (``size`` = (radius,)) or "urdf"
-    (``urdf`` = a pybullet_data file, ``size`` = (global scale,)).
+    ``shape`` is "box" (``size`` = half extents, metres), "prism" (a
+    hexagonal prism along x, ``size`` = (radius, length)), "cylinder" or
+    "capsule" (``size`` = (radius, length), along z), "sphere" (``size`` =
+    (radius,)), "mesh" (``mesh`` given, ``size`` unused) or "urdf" (``urdf`` = a pybullet_data file, ``size`` = (global scale,)).
     """
 
     shape: str
@@ -30,6 +31,7 @@ class Part:
     tile: float | None = 1.0  # metres per texture repeat (boxes); None = stretch once per face
     urdf: str | None = None
     name: str = ""
+    mesh: tuple | None = None  # (vertices, indices, normals, uvs) for shape "mesh", in the part's frame
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 Mesh = tuple[list[list[float]], list[int], list[list[float]], list[list[float]]]
 """(vertices, indices, normals, uvs) as pybullet's createVisualShape(GEOM_MESH) takes them."""
 
@@ -25,20 +23,37 @@ def box_mesh(half: tuple[float, float, float], tile: float | None) -> Mesh:
 
     ``tile=None`` stretches the texture once over each face (posters, screens).
     """
-    h = np.asarray(half, dtype=np.float64)
-    verts, idx, normals, uvs = [], [], [], []
+    verts: list[list[float]] = []
+    idx: list[int] = []
+    normals: list[list[float]] = []
+    uvs: list[list[float]] = []
     for n, u, v in _FACES:
-        n, u, v = (np.asarray(a, dtype=np.float64) for a in (n, u, v))
-        centre = n * h
-        su, sv = float(np.abs(u) @ h), float(np.abs(v) @ h)
+        su = abs(u[0]) * half[0] + abs(u[1]) * half[1] + abs(u[2]) * half[2]
+        sv = abs(v[0]) * half[0] + abs(v[1]) * half[1] + abs(v[2]) * half[2]
         scale_u = 1.0 if tile is None else 2 * su / tile
         scale_v = 1.0 if tile is None else 2 * sv / tile
         base = len(verts)
         for cu, cv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-            verts.append((centre + cu * su * u + cv * sv * v).tolist())
-            normals.append(n.tolist())
+            verts.append([n[k] * half[k] + cu * su * u[k] + cv * sv * v[k] for k in range(3)])
+            normals.append([float(c) for c in n])
             uvs.append([(cu + 1) / 2 * scale_u, (cv + 1) / 2 * scale_v])
         idx += [base, base + 1, base + 2, base, base + 2, base + 3]
+    return verts, idx, normals, uvs
+
+
+def merge_meshes(meshes: list[tuple[Mesh, tuple[float, float, float], float]]) -> Mesh:
+    """One mesh of several, each placed at an (x, y, z) offset and turned by a yaw (radians)."""
+    verts: list[list[float]] = []
+    idx: list[int] = []
+    normals: list[list[float]] = []
+    uvs: list[list[float]] = []
+    for (mv, mi, mn, muv), (ox, oy, oz), yaw in meshes:
+        c, s = math.cos(yaw), math.sin(yaw)
+        base = len(verts)
+        verts += [[ox + c * x - s * y, oy + s * x + c * y, oz + z] for x, y, z in mv]
+        normals += [[c * x - s * y, s * x + c * y, z] for x, y, z in mn]
+        uvs += muv
+        idx += [base + i for i in mi]
     return verts, idx, normals, uvs
 
 
@@ -59,3 +74,43 @@ def quaternion_multiply(
         aw * bz + ax * by - ay * bx + az * bw,
         aw * bw - ax * bx - ay * by - az * bz,
     )
+
+
+def prism_mesh(radius: float, length: float, sides: int = 6) -> Mesh:
+    """A closed ``sides``-gon prism along x (a pen's body), circumradius ``radius``, metres.
+
+    pybullet tessellates its cylinders and capsules at four times the cost of a
+    mesh this size, and at the simulator's resolutions a hexagon reads as round.
+    """
+    if sides < 3:
+        raise ValueError(f"a prism needs at least 3 sides, got {sides}")
+    ang = [2 * math.pi * (i + 0.5) / sides for i in range(sides)]
+    ring = [(radius * math.cos(a), radius * math.sin(a)) for a in ang]
+    hl = length / 2
+    verts: list[list[float]] = []
+    idx: list[int] = []
+    normals: list[list[float]] = []
+    uvs: list[list[float]] = []
+    for i in range(sides):  # side faces, flat shaded
+        (y0, z0), (y1, z1) = ring[i], ring[(i + 1) % sides]
+        mid = (ang[i] + ang[(i + 1) % sides] + (2 * math.pi if i == sides - 1 else 0.0)) / 2
+        n = [0.0, math.cos(mid), math.sin(mid)]
+        base = len(verts)
+        for x, y, z, u in ((-hl, y0, z0, 0.0), (hl, y0, z0, 1.0), (hl, y1, z1, 1.0), (-hl, y1, z1, 0.0)):
+            verts.append([x, y, z])
+            normals.append(n)
+            uvs.append([u, i / sides])
+        idx += [base, base + 1, base + 2, base, base + 2, base + 3]
+    for sx in (-1.0, 1.0):  # end caps as triangle fans
+        centre = len(verts)
+        verts.append([sx * hl, 0.0, 0.0])
+        normals.append([sx, 0.0, 0.0])
+        uvs.append([0.5, 0.5])
+        for y, z in ring:
+            verts.append([sx * hl, y, z])
+            normals.append([sx, 0.0, 0.0])
+            uvs.append([0.5, 0.5])
+        for i in range(sides):
+            a, b = centre + 1 + i, centre + 1 + (i + 1) % sides
+            idx += [centre, a, b] if sx > 0 else [centre, b, a]
+    return verts, idx, normals, uvs

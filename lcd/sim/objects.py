@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lcd.sim.layout import Part
-from lcd.sim.meshes import quaternion_multiply, yaw_quaternion
+from lcd.sim.meshes import box_mesh, merge_meshes, yaw_quaternion
 
 GROUPS: dict[int, tuple[str, ...]] = {
     1: ("smartphone", "cable", "notepad", "pen"),
@@ -21,7 +21,6 @@ GROUPS: dict[int, tuple[str, ...]] = {
 }
 CATEGORY_GROUP = {c: g for g, cats in GROUPS.items() for c in cats}
 LIFT = 0.001  # metres above the surface, against z-fighting
-_LIE_ALONG_X = (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4))  # cylinder axis z -> x
 
 
 @dataclass(frozen=True)
@@ -114,14 +113,9 @@ def _cable(rng, name, x, y, z, yaw) -> ObjectModel:
         pts.append(((px + nx) / 2, (py + ny) / 2, heading))
         px, py = nx, ny
     cx, cy = np.mean([p[0] for p in pts]), np.mean([p[1] for p in pts])
-    parts = []
-    for mx, my, h in pts:
-        q = quaternion_multiply(yaw_quaternion(h), _LIE_ALONG_X)
-        parts.append(
-            Part(
-                "capsule", (radius, seg), (x + mx - cx, y + my - cy, z + radius + LIFT), q, colour, name=name
-            )
-        )
+    segment = box_mesh((seg / 2 + radius, radius, radius), None)
+    mesh = merge_meshes([(segment, (mx - cx, my - cy, 0.0), h) for mx, my, h in pts])
+    parts = [Part("mesh", (), (x, y, z + radius + LIFT), rgba=colour, name=name, mesh=mesh)]
     xs = [p[0] for p in pts]
     ys = [p[1] for p in pts]
     return ObjectModel(
@@ -143,11 +137,20 @@ def _notepad(rng, name, x, y, z, yaw) -> ObjectModel:
 
 def _pen(rng, name, x, y, z, yaw) -> ObjectModel:
     length, radius = rng.uniform(0.13, 0.15), rng.uniform(0.004, 0.0055)
-    q = quaternion_multiply(yaw_quaternion(yaw), _LIE_ALONG_X)
-    body = Part("cylinder", (radius, length * 0.8), (x, y, z + radius + LIFT), q, _rgba(rng), name=name)
+    q = yaw_quaternion(yaw)
+    bx, by = _local(x, y, yaw, -length * 0.1, 0.0)
+    body = Part(
+        "prism", (radius, length * 0.8), (bx, by, z + radius + LIFT), q, _rgba(rng), tile=None, name=name
+    )
     cx, cy = _local(x, y, yaw, length * 0.4, 0.0)
     cap = Part(
-        "cylinder", (radius * 1.1, length * 0.2), (cx, cy, z + radius * 1.1 + LIFT), q, _rgba(rng), name=name
+        "prism",
+        (radius * 1.1, length * 0.2),
+        (cx, cy, z + radius * 1.1 + LIFT),
+        q,
+        _rgba(rng),
+        tile=None,
+        name=name,
     )
     return ObjectModel("pen", 1, (length, 2 * radius, 2 * radius), (body, cap))
 

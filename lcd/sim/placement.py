@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lcd.data.types import CameraIntrinsics
-from lcd.sim.camera import camera_pose, project
+from lcd.sim.camera import camera_pose
 from lcd.sim.config import SimConfig
 from lcd.sim.layout import Layout, Surface
 from lcd.sim.objects import FOOTPRINT_RADIUS, GROUPS
@@ -48,24 +48,24 @@ def _dist_to_path(x: float, y: float, subgoals: np.ndarray) -> float:
     return float(np.min(np.hypot(closest[:, 0] - x, closest[:, 1] - y)))
 
 
-class _Visibility:
+class Visibility:
     """Is a point in view of some nominal route frame, at a usable distance?"""
 
     def __init__(self, route: list[Waypoint], cfg: SimConfig, k: CameraIntrinsics) -> None:
-        self.poses = [camera_pose(x, y, yaw, cfg) for x, y, yaw in route]
+        world_to_cam = np.linalg.inv(np.stack([camera_pose(x, y, yaw, cfg) for x, y, yaw in route]))
+        self._rot, self._trans = world_to_cam[:, :3, :3], world_to_cam[:, :3, 3]  # (N, 3, 3), (N, 3)
         self.cfg, self.k = cfg, k
 
     def __call__(self, point: tuple[float, float, float]) -> bool:
-        p = np.asarray([point], dtype=np.float64)
+        cam = self._rot @ np.asarray(point, dtype=np.float64) + self._trans  # (N, 3)
+        z = cam[:, 2]
+        ok = (z >= self.cfg.object_min_distance) & (z <= self.cfg.object_max_distance)
+        if not ok.any():
+            return False
+        u = self.k.fx * cam[ok, 0] / z[ok] + self.k.cx
+        v = self.k.fy * cam[ok, 1] / z[ok] + self.k.cy
         mu, mv = 0.05 * self.k.width, 0.05 * self.k.height
-        for pose in self.poses:
-            uv, z = project(p, pose, self.k)
-            if not self.cfg.object_min_distance <= z[0] <= self.cfg.object_max_distance:
-                continue
-            u, v = uv[0]
-            if mu <= u <= self.k.width - mu and mv <= v <= self.k.height - mv:
-                return True
-        return False
+        return bool(np.any((u >= mu) & (u <= self.k.width - mu) & (v >= mv) & (v <= self.k.height - mv)))
 
 
 def _inside(x: float, y: float, box: tuple[float, float, float, float], pad: float) -> bool:
@@ -73,12 +73,7 @@ def _inside(x: float, y: float, box: tuple[float, float, float, float], pad: flo
 
 
 def place_objects(
-    layout: Layout,
-    route: list[Waypoint],
-    cfg: SimConfig,
-    k: CameraIntrinsics,
-    groups: tuple[int, ...],
-    rng: np.random.Generator,
+    layout: Layout, visible: Visibility, cfg: SimConfig, groups: tuple[int, ...], rng: np.random.Generator
 ) -> list[Placement]:
     """Placements of ``cfg.objects_per_round`` objects of ``groups`` for one round.
 
@@ -86,7 +81,6 @@ def place_objects(
     used: the robot's camera could not see an object lying there.
     Raises RuntimeError when the workspace has no room left for an object.
     """
-    visible = _Visibility(route, cfg, k)
     tops = [s for s in layout.surfaces if s.z <= cfg.camera_height + 0.05 and s.z > 0.05]
     low = [s for s in layout.surfaces if s.z <= 0.05]  # rugs: part of the floor
     subgoals = np.asarray(layout.subgoals, dtype=np.float64)

@@ -13,6 +13,7 @@ any process, with byte-identical results:
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import asdict
 
@@ -24,8 +25,8 @@ from lcd.sim.camera import intrinsics
 from lcd.sim.config import WORKSPACE_CODES, SimConfig, check_workspace_kind, sim_config
 from lcd.sim.lighting import sample_lighting
 from lcd.sim.objects import build_object
-from lcd.sim.placement import place_objects
-from lcd.sim.route import waypoints
+from lcd.sim.placement import Visibility, place_objects
+from lcd.sim.route import drive_poses, waypoints
 from lcd.sim.workspaces import generate_layout
 from lcd.sim.world import World
 
@@ -74,8 +75,10 @@ class Workspace:
         self.cfg = config if config is not None else sim_config(preset)
         self.layout = generate_layout(self.kind, seed)
         self.route = waypoints(self.layout.subgoals, self.cfg.frame_spacing, self.cfg.max_frames)
-        self._placement_route = waypoints(self.layout.subgoals, PLACEMENT_SPACING)
         self.intrinsics = intrinsics(self.cfg)
+        self._visibility = Visibility(
+            waypoints(self.layout.subgoals, PLACEMENT_SPACING), self.cfg, self.intrinsics
+        )
         self._world: World | None = None
 
     @property
@@ -92,38 +95,29 @@ class Workspace:
         """Drive the route once in round ``name`` and return its frames."""
         groups = round_groups(name)
         placements = []
-        models = []
         if groups:
-            placements = place_objects(
-                self.layout,
-                self._placement_route,
-                self.cfg,
-                self.intrinsics,
-                groups,
-                child_rng(self.seed, "round", name, "placement"),
-            )
-            obj_rng = child_rng(self.seed, "round", name, "objects")
-            models = [
-                build_object(p.category, obj_rng, f"obj{i + 1}", p.position, p.yaw)
-                for i, p in enumerate(placements)
-            ]
+            rng = child_rng(self.seed, "round", name, "placement")
+            placements = place_objects(self.layout, self._visibility, self.cfg, groups, rng)
+        obj_rng = child_rng(self.seed, "round", name, "objects")
+        models = [
+            build_object(p.category, obj_rng, f"{name}/obj{i + 1}", p.position, p.yaw)
+            for i, p in enumerate(placements)
+        ]
         world = self.world
         for model in models:
             for tex_name, rgb in model.textures.items():
-                world.add_texture(f"{name}/{tex_name}", rgb)
-        world.set_objects([[_retexture(part, name) for part in m.parts] for m in models])
+                world.add_texture(tex_name, rgb)
+        world.set_objects([list(m.parts) for m in models])
         light, sensor = sample_lighting(self.cfg, child_rng(self.seed, "round", name, "lighting"))
-        from lcd.sim.route import drive_poses
-
         poses = drive_poses(self.route, self.cfg, child_rng(self.seed, "round", name, "poses"))
+        noise_rng = child_rng(self.seed, "round", name, "noise")
         frames = []
         for i, pose in enumerate(tqdm(poses, desc=f"{self.code} {name}", disable=not progress, leave=False)):
             rgb, depth, instances = world.render(pose, light)
-            rgb = sensor.apply(rgb, child_rng(self.seed, "round", name, "noise", i))
             frames.append(
                 Frame(
                     index=i,
-                    rgb=rgb,
+                    rgb=sensor.apply(rgb, noise_rng),
                     pose=pose,
                     intrinsics=self.intrinsics,
                     reference_index=None if name == "reference" else i,
@@ -133,15 +127,7 @@ class Workspace:
                 )
             )
         objects = tuple(
-            PlacedObject(
-                i + 1,
-                p.category,
-                p.group,
-                p.position,
-                float(p.yaw * 180.0 / 3.141592653589793),
-                m.size,
-                p.surface,
-            )
+            PlacedObject(i + 1, p.category, p.group, p.position, math.degrees(p.yaw), m.size, p.surface)
             for i, (p, m) in enumerate(zip(placements, models))
         )
         meta = {
@@ -184,10 +170,3 @@ class Workspace:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _retexture(part, round_name: str):
-    """Object textures are registered per round: prefix the part's texture name."""
-    from dataclasses import replace
-
-    return part if part.texture is None else replace(part, texture=f"{round_name}/{part.texture}")

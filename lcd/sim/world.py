@@ -15,7 +15,7 @@ from lcd.seeding import child_rng
 from lcd.sim.camera import linear_depth, projection_matrix, view_matrix
 from lcd.sim.config import SimConfig
 from lcd.sim.layout import Layout, Part
-from lcd.sim.meshes import box_mesh
+from lcd.sim.meshes import box_mesh, prism_mesh
 from lcd.sim.textures import make_texture
 
 TEXTURE_SIZE = 128  # pixels, every generated texture
@@ -81,8 +81,15 @@ class World:
                 globalScaling=part.size[0],
                 physicsClientId=c,
             )
-        if part.shape == "box":
-            verts, idx, normals, uvs = box_mesh(part.size, part.tile)  # type: ignore[arg-type]
+        if part.shape in ("box", "prism", "mesh"):
+            if part.shape == "box":
+                verts, idx, normals, uvs = box_mesh(part.size, part.tile)  # type: ignore[arg-type]
+            elif part.shape == "prism":
+                verts, idx, normals, uvs = prism_mesh(part.size[0], part.size[1])
+            elif part.mesh is not None:
+                verts, idx, normals, uvs = part.mesh
+            else:
+                raise ValueError(f"part {part.name!r}: shape 'mesh' needs a mesh")
             vis = pb.createVisualShape(
                 pb.GEOM_MESH,
                 vertices=verts,

@@ -1,0 +1,89 @@
+"""Simulator throughput and overhead against a bare pybullet render, side by side.
+
+For each preset and workspace, one live round is driven end to end with
+``Workspace.drive`` (object placement, building the objects, rendering,
+change masks from the segmentation buffer, depth, sensor noise, frame
+records), and the same poses are rendered again with nothing but pybullet's
+``getCameraImage`` on the same scene at the same size. The two are
+interleaved ``--repeats`` times and the medians compared.
+
+    python bench/bench_sim.py                      # tiny and quick, all four workspaces
+    python bench/bench_sim.py --presets paper --kinds living_room --repeats 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from lcd.seeding import child_rng
+from lcd.sim.config import PRESETS, WORKSPACE_KINDS
+from lcd.sim.lighting import sample_lighting
+from lcd.sim.route import drive_poses
+from lcd.sim.simulator import Workspace
+
+ROUND = "group1"
+
+
+def bench_one(kind: str, preset: str, repeats: int, seed: int) -> tuple[int, float, float, float]:
+    """(frames, s/frame of a whole drive, s/frame of its per-frame work alone, s/frame of the bare render)."""
+    sim_t, frame_t, bare_t = [], [], []
+    with Workspace(kind, seed=seed, preset=preset) as ws:
+        ws.drive("reference")  # builds the static world once, as any run does
+        light, sensor = sample_lighting(ws.cfg, child_rng(seed, "round", ROUND, "lighting"))
+        poses = drive_poses(ws.route, ws.cfg, child_rng(seed, "round", ROUND, "poses"))
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            rnd = ws.drive(ROUND)
+            sim_t.append((time.perf_counter() - t0) / len(rnd))
+            t0 = time.perf_counter()
+            noise = child_rng(seed, "bench")
+            for pose in poses:  # what drive() does per frame: render, masks, depth, noise
+                rgb, _, instances = ws.world.render(pose, light)
+                sensor.apply(rgb, noise)
+                _ = instances > 0
+            frame_t.append((time.perf_counter() - t0) / len(poses))
+            t0 = time.perf_counter()
+            for pose in poses:
+                ws.world.camera_image(pose, light)
+            bare_t.append((time.perf_counter() - t0) / len(poses))
+    return len(poses), statistics.median(sim_t), statistics.median(frame_t), statistics.median(bare_t)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--presets", nargs="+", default=["tiny", "quick"], choices=PRESETS)
+    ap.add_argument("--kinds", nargs="+", default=list(WORKSPACE_KINDS), choices=WORKSPACE_KINDS)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    print(
+        "ratio: whole drive (placement, objects, render, masks, depth, noise) per frame / bare getCameraImage"
+    )
+    print("frame ratio: the per-frame work alone (render, masks, depth, noise) / bare getCameraImage\n")
+    head = f"{'preset':<7} {'workspace':<18} {'size':>8} {'frames':>6} {'sim fps':>8} {'bare fps':>9}"
+    print(f"{head} {'ratio':>6} {'frame ratio':>11}")
+    for preset in args.presets:
+        ratios, frame_ratios = [], []
+        for kind in args.kinds:
+            n, sim, frame, bare = bench_one(kind, preset, args.repeats, args.seed)
+            size = f"{ws_size(kind, preset)}"
+            ratios.append(sim / bare)
+            frame_ratios.append(frame / bare)
+            print(
+                f"{preset:<7} {kind:<18} {size:>8} {n:>6} {1 / sim:>8.1f} {1 / bare:>9.1f} {sim / bare:>6.2f} {frame / bare:>11.2f}"
+            )
+        mean, fmean = statistics.mean(ratios), statistics.mean(frame_ratios)
+        print(f"{preset:<7} {'mean':<18} {'':>8} {'':>6} {'':>8} {'':>9} {mean:>6.2f} {fmean:>11.2f}")
+
+
+def ws_size(kind: str, preset: str) -> str:
+    from lcd.sim.config import sim_config
+
+    cfg = sim_config(preset)
+    return f"{cfg.width}x{cfg.height}"
+
+
+if __name__ == "__main__":
+    main()
