@@ -23,9 +23,7 @@ def masks_to_tensor(masks: np.ndarray, device: torch.device) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(masks)).to(device)
 
 
-def batch_indices(
-    rng: np.random.Generator, num_pairs: int, batch_size: int, iterations: int
-) -> np.ndarray:
+def batch_indices(rng: np.random.Generator, num_pairs: int, batch_size: int, iterations: int) -> np.ndarray:
     """(iterations, batch_size) pair indices: consecutive shuffled epochs, cut into batches.
 
     Every pair is seen once per epoch; with fewer pairs than ``batch_size`` a

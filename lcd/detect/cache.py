@@ -43,12 +43,16 @@ def cache_bytes_per_pair(cfg: DetectorConfig) -> int:
 
 
 class FeatureCache:
-    """Encoder features of N pairs, one (N, C_i, H_i, W_i) tensor per level."""
+    """Encoder features of N pairs, one (N, H_i, W_i, C_i) channels-last tensor per level.
 
-    def __init__(self, levels: Features) -> None:
-        if len(levels) != 5 or len({len(t) for t in levels}) != 1:
+    Channels-last storage makes :meth:`gather` return NCHW views with
+    channels-last strides, the layout the decoder's convs run fastest in on CPU.
+    """
+
+    def __init__(self, levels_nhwc: list[torch.Tensor]) -> None:
+        if len(levels_nhwc) != 5 or len({len(t) for t in levels_nhwc}) != 1:
             raise ValueError("FeatureCache needs 5 level tensors with one pair count")
-        self.levels = levels
+        self.levels = levels_nhwc  # each (N, H_i, W_i, C_i)
 
     @staticmethod
     def build(model: CSCDNet, pairs: PairBatch, batch_size: int, dtype: str) -> FeatureCache:
@@ -64,9 +68,10 @@ class FeatureCache:
                 part = pairs.subset(slice(start, start + batch_size))
                 ref = images_to_tensor(part.ref, device)
                 live = images_to_tensor(part.live, device)
-                chunks.append([f.to(_DTYPES[dtype]) for f in model.encode(ref, live)])
+                feats = model.encode(ref, live)  # 5 x (b, C, h, w)
+                chunks.append([f.permute(0, 2, 3, 1).to(_DTYPES[dtype]) for f in feats])
         model.train(was_training)
-        return FeatureCache([torch.cat([c[i] for c in chunks]) for i in range(5)])
+        return FeatureCache([torch.cat([c[i] for c in chunks]).contiguous() for i in range(5)])
 
     def __len__(self) -> int:
         return int(self.levels[0].shape[0])
@@ -79,4 +84,4 @@ class FeatureCache:
     def gather(self, index: np.ndarray) -> Features:
         """Float32 features of the pairs ``index`` (an int array), in that order."""
         idx = torch.as_tensor(index, dtype=torch.long, device=self.levels[0].device)
-        return [t.index_select(0, idx).float() for t in self.levels]
+        return [t.index_select(0, idx).float().permute(0, 3, 1, 2) for t in self.levels]

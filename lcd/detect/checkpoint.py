@@ -129,8 +129,7 @@ def load_checkpoint(
         diff = differing_fields(cfg, expected_config)
         if diff:
             detail = ", ".join(
-                f"{n}: file {getattr(cfg, n)!r} vs expected {getattr(expected_config, n)!r}"
-                for n in diff
+                f"{n}: file {getattr(cfg, n)!r} vs expected {getattr(expected_config, n)!r}" for n in diff
             )
             raise ValueError(f"checkpoint {path!r} was saved with a different config ({detail})")
     dev = device if isinstance(device, torch.device) else get_device(device or "auto")

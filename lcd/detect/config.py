@@ -64,13 +64,26 @@ class DetectorConfig:
             raise ValueError(f"encoder_blocks must be 4 counts >= 1, got {self.encoder_blocks}")
         if len(self.decoder_widths) != 5 or min(self.decoder_widths) < 1:
             raise ValueError(f"decoder_widths must be 5 widths >= 1, got {self.decoder_widths}")
-        positive = ("encoder_width", "corr_coarse_stride", "corr_fine_stride", "decoder_depth",
-                    "batch_size", "lr")
+        positive = (
+            "encoder_width",
+            "corr_coarse_stride",
+            "corr_fine_stride",
+            "decoder_depth",
+            "batch_size",
+            "lr",
+        )
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("corr_coarse_max_disp", "corr_fine_max_disp", "gen1_iterations",
-                     "retrain_iterations", "weight_decay", "bce_pos_weight", "dice_weight"):
+        for name in (
+            "corr_coarse_max_disp",
+            "corr_fine_max_disp",
+            "gen1_iterations",
+            "retrain_iterations",
+            "weight_decay",
+            "bce_pos_weight",
+            "dice_weight",
+        ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.loss not in _LOSSES:
@@ -99,16 +112,38 @@ class DetectorConfig:
 PRESETS: dict[str, DetectorConfig] = {
     "tiny": DetectorConfig(),
     "quick": DetectorConfig(
-        preset="quick", height=96, width=128, encoder_width=16, encoder_blocks=(2, 2, 2, 2),
-        corr_coarse_max_disp=4, corr_coarse_stride=1, corr_fine_max_disp=4, corr_fine_stride=2,
-        decoder_widths=(64, 32, 16, 16, 8), decoder_depth=1, lr=1e-3, batch_size=16,
-        gen1_iterations=1000, retrain_iterations=300,
+        preset="quick",
+        height=96,
+        width=128,
+        encoder_width=32,
+        encoder_blocks=(2, 2, 2, 2),
+        corr_coarse_max_disp=4,
+        corr_coarse_stride=1,
+        corr_fine_max_disp=4,
+        corr_fine_stride=2,
+        decoder_widths=(32, 16, 8, 8, 4),
+        decoder_depth=1,
+        lr=1e-3,
+        batch_size=16,
+        gen1_iterations=1000,
+        retrain_iterations=300,
     ),
     "paper": DetectorConfig(
-        preset="paper", height=480, width=640, encoder_width=64, encoder_blocks=(2, 2, 2, 2),
-        corr_coarse_max_disp=20, corr_coarse_stride=2, corr_fine_max_disp=20, corr_fine_stride=2,
-        decoder_widths=(512, 256, 128, 64, 64), decoder_depth=2, lr=1e-4, batch_size=32,
-        gen1_iterations=40_000, retrain_iterations=10_000,
+        preset="paper",
+        height=480,
+        width=640,
+        encoder_width=64,
+        encoder_blocks=(2, 2, 2, 2),
+        corr_coarse_max_disp=20,
+        corr_coarse_stride=2,
+        corr_fine_max_disp=20,
+        corr_fine_stride=2,
+        decoder_widths=(512, 256, 128, 64, 64),
+        decoder_depth=2,
+        lr=1e-4,
+        batch_size=32,
+        gen1_iterations=40_000,
+        retrain_iterations=10_000,
     ),
 }
 

@@ -35,9 +35,7 @@ def _check(max_displacement: int, stride: int) -> None:
         raise ValueError(f"correlation stride must be >= 1, got {stride}")
 
 
-def correlation(
-    f1: torch.Tensor, f2: torch.Tensor, max_displacement: int, stride: int = 1
-) -> torch.Tensor:
+def correlation(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int, stride: int = 1) -> torch.Tensor:
     """Cost volume of ``f1`` against displaced ``f2``.
 
     Args:

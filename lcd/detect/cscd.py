@@ -132,28 +132,31 @@ class CSCDNet(nn.Module):
     def _check_input(self, ref: torch.Tensor, live: torch.Tensor) -> None:
         if ref.ndim != 4 or ref.shape[1] != 3 or ref.shape != live.shape:
             raise ValueError(
-                f"ref and live must both be (B, 3, H, W), got {tuple(ref.shape)} and "
-                f"{tuple(live.shape)}"
+                f"ref and live must both be (B, 3, H, W), got {tuple(ref.shape)} and {tuple(live.shape)}"
             )
         if not ref.is_floating_point() or not live.is_floating_point():
-            raise ValueError(
-                f"ref/live must be float tensors in [0, 255], got {ref.dtype}, {live.dtype}"
-            )
+            raise ValueError(f"ref/live must be float tensors in [0, 255], got {ref.dtype}, {live.dtype}")
+
+    def _normalise(self, x: torch.Tensor) -> torch.Tensor:
+        # channels-last: CPU (oneDNN) convs with few output channels run about 2x faster
+        x = (x - self.pixel_mean) / self.pixel_std  # (B, 3, H, W)
+        return x.contiguous(memory_format=torch.channels_last)
 
     def encode(self, ref: torch.Tensor, live: torch.Tensor) -> Features:
         """Features ``[s2, s4, s8, s16, s32]`` of a pair (float, [0, 255], (B, 3, H, W))."""
         self._check_input(ref, live)
-        r = self.encoder_ref((ref - self.pixel_mean) / self.pixel_std)  # 5 maps
-        v = self.encoder_live((live - self.pixel_mean) / self.pixel_std)
+        r = self.encoder_ref(self._normalise(ref))  # 5 maps
+        v = self.encoder_live(self._normalise(live))
         cf = F.leaky_relu(self.corr_fine(r[0], v[0]), 0.1)  # (B, Df, H/2, W/2)
         cc = F.leaky_relu(self.corr_coarse(r[2], v[2]), 0.1)  # (B, Dc, H/8, W/8)
-        return [
+        feats = [
             torch.cat([r[0], v[0], cf], dim=1),
             torch.cat([r[1], v[1]], dim=1),
             torch.cat([r[2], v[2], cc], dim=1),
             torch.cat([r[3], v[3]], dim=1),
             torch.cat([r[4], v[4]], dim=1),
         ]
+        return [f.contiguous(memory_format=torch.channels_last) for f in feats]
 
     # --- decoder -------------------------------------------------------------------------
     def decode(self, features: Features, size: tuple[int, int] | None = None) -> torch.Tensor:

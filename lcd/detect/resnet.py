@@ -97,9 +97,7 @@ class ResNet(nn.Module):
         if len(widths) != len(blocks) or not widths:
             raise ValueError(f"widths {widths} and blocks {blocks} must be non-empty, equal length")
         if any(w < 1 for w in widths) or any(b < 1 for b in blocks) or in_channels < 1:
-            raise ValueError(
-                f"widths {widths}, blocks {blocks}, in_channels {in_channels} must all be >= 1"
-            )
+            raise ValueError(f"widths {widths}, blocks {blocks}, in_channels {in_channels} must all be >= 1")
         self.widths = tuple(int(w) for w in widths)
         self.blocks = tuple(int(b) for b in blocks)
         self.stem = Stem(in_channels, widths[0])

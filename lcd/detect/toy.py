@@ -46,17 +46,16 @@ def _one_pair(
     return to_u8(ref), to_u8(live), change, valid
 
 
-def toy_pairs(
-    rng: np.random.Generator, n: int, height: int, width: int, p_change: float = 0.8
-) -> PairBatch:
+def toy_pairs(rng: np.random.Generator, n: int, height: int, width: int, p_change: float = 0.8) -> PairBatch:
     """``n`` toy pairs of ``height`` x ``width`` pixels."""
     if n < 0 or height < 8 or width < 8:
         raise ValueError(f"toy_pairs needs n >= 0 and images >= 8x8, got {n}, {width}x{height}")
     parts = [_one_pair(rng, height, width, p_change) for _ in range(n)]
     if not parts:
         z = np.zeros((0, height, width), bool)
-        return PairBatch(np.zeros((0, height, width, 3), np.uint8), np.zeros((0, height, width, 3),
-                         np.uint8), z, z)
+        return PairBatch(
+            np.zeros((0, height, width, 3), np.uint8), np.zeros((0, height, width, 3), np.uint8), z, z
+        )
     ref, live, change, valid = (np.stack(a) for a in zip(*parts, strict=True))
     return PairBatch(ref, live, change, valid)
 

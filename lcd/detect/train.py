@@ -223,9 +223,7 @@ def retrain_decoder(
     return model.eval()
 
 
-def predict(
-    model: CSCDNet, ref: np.ndarray, live: np.ndarray, batch_size: int = 32
-) -> np.ndarray:
+def predict(model: CSCDNet, ref: np.ndarray, live: np.ndarray, batch_size: int = 32) -> np.ndarray:
     """Change probabilities (B, H, W) float32 of uint8 (B, H, W, 3) pairs (eval mode, no grad)."""
     if ref.shape != live.shape:
         raise ValueError(f"ref {ref.shape} and live {live.shape} must have one shape")
