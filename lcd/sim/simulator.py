@@ -13,6 +13,7 @@ any process, with byte-identical results:
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import asdict
@@ -130,12 +131,17 @@ class Workspace:
             PlacedObject(i + 1, p.category, p.group, p.position, math.degrees(p.yaw), m.size, p.surface)
             for i, (p, m) in enumerate(zip(placements, models))
         )
-        meta = {
-            "workspace": self.kind,
-            "seed": self.seed,
-            "lighting": asdict(light),
-            "sensor": asdict(sensor),
-        }
+        # JSON-native (lists, not tuples), so a round read back from a folder compares equal
+        meta = json.loads(
+            json.dumps(
+                {
+                    "workspace": self.kind,
+                    "seed": self.seed,
+                    "lighting": asdict(light),
+                    "sensor": asdict(sensor),
+                }
+            )
+        )
         return Round(name=name, frames=tuple(frames), groups=groups, objects=objects, meta=meta)
 
     def dataset(

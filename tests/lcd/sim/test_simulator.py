@@ -28,8 +28,12 @@ print(json.dumps(out))
 
 
 def _digests(kind: str, seed: int, names: list[str]) -> dict[str, str]:
-    res = subprocess.run([sys.executable, "-c", _DIGEST, kind, str(seed), ",".join(names)],
-                         capture_output=True, text=True, check=True)
+    res = subprocess.run(
+        [sys.executable, "-c", _DIGEST, kind, str(seed), ",".join(names)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
@@ -88,8 +92,8 @@ def test_masks_are_exact_objects_change_only_masked_pixels():
 
 def test_occluded_object_is_not_change():
     cfg = sim_config("quick")
-    from lcd.sim.layout import Layout, Part
     from lcd.sim.camera import camera_pose
+    from lcd.sim.layout import Layout, Part
     from lcd.sim.world import Lighting
 
     wall = Part("box", (0.05, 1.0, 0.5), (1.5, 0.0, 0.5))

@@ -1,0 +1,29 @@
+import json
+
+from agents.cli import main
+from lcd.data.folder import read_folder
+from lcd.data.png import read_png
+
+
+def test_lcd_sim_writes_a_dataset_and_a_contact_sheet(tmp_path, capsys):
+    out = tmp_path / "lr"
+    assert (
+        main(["sim", "--workspace", "LR", "--seed", "2", "--preset", "tiny", "--out", str(out), "--quiet"])
+        == 0
+    )
+    folder = read_folder(out)
+    assert folder.dataset_names == ["LR-1", "LR-2"]
+    assert set(folder.round_names) == {"reference", "group1", "group2", "val_group1", "val_group2"}
+    ds = folder.dataset("LR-1")
+    assert ds.retrain.name == "group2" and ds.validation.name == "val_group2" and ds.test.name == "group1"
+    sheet = read_png(out / "contact_sheet.png", "rgb")
+    assert sheet.shape[0] > 200 and sheet.shape[1] >= 3 * 240
+    meta = json.loads((out / "manifest.json").read_text())["meta"]
+    assert meta["simulator"]["seed"] == 2
+    assert "contact sheet" in capsys.readouterr().out
+
+
+def test_lcd_sim_names_valid_workspaces(tmp_path, capsys):
+    assert main(["sim", "--workspace", "kitchen", "--preset", "tiny", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown workspace kind 'kitchen'" in err and "living_room (LR)" in err
