@@ -21,6 +21,7 @@ from lcd.priors.bank import build_generic_bank, contact_sheet
 from lcd.priors.categories import GENERIC_CATEGORIES
 from lcd.priors.filter import PriorFilter
 from lcd.priors.filter_config import filter_config
+from lcd.priors.filter_data import sample_background_crops
 from lcd.seeding import child_rng
 
 
@@ -87,6 +88,48 @@ def measure_paper_step(steps: int) -> None:
           f"({steps} steps)")  # fmt: skip
 
 
+def coco_check(root: Path, preset: str, seeds: int) -> None:
+    """Train on COCO train2017 instances vs random crops; score val2017 and the generic bank.
+
+    A stand-in for the paper's use (positives there are the detector's own detections):
+    shows that the filter separates real object crops from random crops on held-out
+    images, and how it scores the embedded bank's studio renders.
+    """
+    import warnings
+
+    from lcd.priors.coco import load_coco_priors
+    from lcd.priors.coco_report import MissingCategoryWarning
+
+    def split(name: str):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", MissingCategoryWarning)
+            result = load_coco_priors(
+                root / "annotations" / f"instances_{name}.json", root / name, min_area=400
+            )
+        images = [
+            cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in sorted((root / name).iterdir())
+        ]
+        return result.priors, images
+
+    (train, train_images), (val, val_images) = split("train2017"), split("val2017")
+    bank = build_generic_bank(10, child_rng(0, "measure", "check"), size=128)
+    config = filter_config(preset)
+    rows = defaultdict(list)
+    for seed in range(seeds):
+        f = PriorFilter(config)
+        f.fit(train, backgrounds=train_images, rng=child_rng(seed, "coco_check"))
+        crops = [p.mask.shape for p in val]
+        negatives = sample_background_crops(val_images, len(val), crops, child_rng(seed, "val_negatives"))
+        pos, neg, gen = f.score(val), f.score(negatives), f.score(bank)
+        rows["val accuracy"].append(((pos >= 0.5).sum() + (neg < 0.5).sum()) / (len(pos) + len(neg)))
+        rows["val objects kept"].append(float((pos >= 0.5).mean()))
+        rows["val random crops kept"].append(float((neg >= 0.5).mean()))
+        rows["generic bank kept"].append(float((gen >= 0.5).mean()))
+    print(f"coco check ({preset}, {len(train)} train / {len(val)} val instances >= 400 px, {seeds} seeds):")
+    for key, values in rows.items():
+        print(f"    {key:22s} {_mean_std(values)}")
+
+
 def write_sheet(path: Path, seed: int, columns: int = 5) -> None:
     """Write a contact sheet, one row per category of ``columns`` priors (crop + mask)."""
     bank = build_generic_bank(columns, child_rng(seed, "sheet"), size=128)
@@ -107,6 +150,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--filter-positives", type=int, default=128)
     parser.add_argument("--paper-steps", type=int, default=0)
     parser.add_argument("--sheet", type=Path, default=None)
+    parser.add_argument("--coco-root", type=Path, default=None, help="e.g. ../shared/data/tiny_coco")
+    parser.add_argument("--coco-preset", default="tiny")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {args.threads} thread(s)")
@@ -116,6 +161,8 @@ def main(argv: list[str] | None = None) -> None:
         measure_filter(args.filter_presets, args.filter_positives, args.seeds)
     if args.paper_steps:
         measure_paper_step(args.paper_steps)
+    if args.coco_root is not None:
+        coco_check(args.coco_root, args.coco_preset, args.seeds)
     if args.sheet is not None:
         write_sheet(args.sheet, seed=0)
 
