@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from lcd.sim.config import SimConfig
@@ -33,21 +34,39 @@ def colour_temperature_rgb(kelvin: float) -> tuple[float, float, float]:
     return (r, g, b)
 
 
+def _normal_quantiles() -> np.ndarray:
+    from statistics import NormalDist
+
+    nd = NormalDist()
+    return np.array([nd.inv_cdf((i + 0.5) / 256.0) for i in range(256)], dtype=np.float32)
+
+
+# 256 equally likely values of a standard normal (its mid-quantiles): one random
+# byte picks one, about ten times cheaper than drawing a float normal per pixel.
+_QUANTILES = _normal_quantiles()
+
+
 @dataclass(frozen=True)
 class Sensor:
-    """Per-drive camera response: exposure gain and Gaussian read noise (8-bit levels)."""
+    """Per-drive camera response: exposure gain and read noise (8-bit levels).
+
+    The noise is Gaussian with std ``noise_std``, quantised to whole levels as
+    an 8-bit sensor records it, drawn as 256 equiprobable quantiles (tails cut
+    at 2.9 std).
+    """
 
     gain: float
     noise_std: float
 
     def apply(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The noisy uint8 image the camera records of the rendered ``rgb``."""
-        out = rgb.astype(np.float32)
-        out *= self.gain
+        gain_lut = np.clip(np.rint(np.arange(256, dtype=np.float64) * self.gain), 0, 255).astype(np.uint8)
+        out = cv2.LUT(np.ascontiguousarray(rgb), gain_lut)
         if self.noise_std > 0:
-            out += rng.standard_normal(out.shape, dtype=np.float32) * self.noise_std
-        np.clip(out, 0.0, 255.0, out=out)
-        return np.rint(out, out=out).astype(np.uint8)
+            levels = np.rint(_QUANTILES * self.noise_std).astype(np.int16)
+            noise = levels[np.frombuffer(rng.bytes(out.size), dtype=np.uint8)].reshape(out.shape)
+            out = cv2.add(out.astype(np.int16), noise, dtype=cv2.CV_8U)
+        return out
 
 
 def sample_lighting(cfg: SimConfig, rng: np.random.Generator) -> tuple[Lighting, Sensor]:

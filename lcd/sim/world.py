@@ -99,25 +99,14 @@ class World:
                 rgbaColor=part.rgba,
                 physicsClientId=c,
             )
-        elif part.shape == "cylinder":
+        elif part.shape in ("cylinder", "capsule"):
+            geom = pb.GEOM_CYLINDER if part.shape == "cylinder" else pb.GEOM_CAPSULE
             vis = pb.createVisualShape(
-                pb.GEOM_CYLINDER,
-                radius=part.size[0],
-                length=part.size[1],
-                rgbaColor=part.rgba,
-                physicsClientId=c,
+                geom, radius=part.size[0], length=part.size[1], rgbaColor=part.rgba, physicsClientId=c
             )
         elif part.shape == "sphere":
             vis = pb.createVisualShape(
                 pb.GEOM_SPHERE, radius=part.size[0], rgbaColor=part.rgba, physicsClientId=c
-            )
-        elif part.shape == "capsule":
-            vis = pb.createVisualShape(
-                pb.GEOM_CAPSULE,
-                radius=part.size[0],
-                length=part.size[1],
-                rgbaColor=part.rgba,
-                physicsClientId=c,
             )
         else:
             raise ValueError(f"part {part.name!r}: unknown shape {part.shape!r}")
