@@ -31,12 +31,16 @@ def _colour(rng: np.random.Generator, base: tuple[int, int, int], spread: float)
 
 
 def wood(rng: np.random.Generator, size: int = 128) -> Texture:
+    """Planks along x: per-plank tone, fine grain along the plank, dark seams."""
     base = _colour(rng, (150, 100, 60), 25)
-    y, x = np.mgrid[0:size, 0:size].astype(np.float32) / size
-    warp = _smooth_noise(rng, size, 4) * 2.0
-    rings = 0.5 + 0.5 * np.sin(2 * np.pi * (x * rng.integers(6, 14) + warp))
-    grain = _smooth_noise(rng, size, 32)
-    shade = 0.75 + 0.2 * rings + 0.1 * grain
+    n_planks = int(rng.choice([4, 8]))
+    rows = np.arange(size) * n_planks // size
+    tone = rng.uniform(0.8, 1.1, n_planks)[rows][:, None]
+    grain = cv2.blur(rng.random((size, size), dtype=np.float32), (size // 4 | 1, 1))
+    streak = _smooth_noise(rng, size, 6)
+    shade = tone * (0.85 + 0.2 * grain + 0.1 * streak)
+    seam = (np.arange(size) % (size // n_planks)) < max(1, size // 128)
+    shade[seam, :] *= 0.6
     return _to_uint8(base[None, None, :] * shade[..., None])
 
 
