@@ -49,13 +49,17 @@ def _seeded_torch(seed: int, device: torch.device) -> Iterator[None]:
     devices = [device] if device.type == "cuda" else []
     prev = torch.are_deterministic_algorithms_enabled()
     prev_warn = torch.is_deterministic_algorithms_warn_only_enabled()
+    prev_fill = torch.utils.deterministic.fill_uninitialized_memory
     with torch.random.fork_rng(devices=devices):
         torch.manual_seed(seed)
         torch.use_deterministic_algorithms(True, warn_only=True)
+        # NaN-filling every torch.empty costs a memory pass per allocation; results don't need it
+        torch.utils.deterministic.fill_uninitialized_memory = False
         try:
             yield
         finally:
             torch.use_deterministic_algorithms(prev, warn_only=prev_warn)
+            torch.utils.deterministic.fill_uninitialized_memory = prev_fill
 
 
 def build_detector(
