@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/lcd sim --workspace living_room --seed 0 --preset quick --out runs/demo
+	$(VENV)/bin/lcd sim --workspace living_room --seed 0 --preset quick --out runs/demo --overwrite
 
 test: $(STAMP)
 	$(PY) -m pytest -q
