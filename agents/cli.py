@@ -37,6 +37,18 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_generic(args: argparse.Namespace) -> int:
+    from lcd.experiments.datasets import parse_datasets
+    from lcd.experiments.generic_vs_classical import run, table
+
+    datasets = parse_datasets(args.datasets)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    rows = run(args.preset, seeds, datasets, cache_dir=args.cache, out_dir=args.out, progress=not args.quiet)
+    print(table(rows))
+    print(f"results: {Path(args.out) / 'results.csv'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcd", description="Lifelong change detection.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -57,6 +69,19 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--overwrite", action="store_true", help="replace an existing dataset folder")
     sim.add_argument("--quiet", action="store_true", help="no progress bars")
     sim.set_defaults(func=_cmd_sim)
+
+    gen = sub.add_parser(
+        "generic", help="generic detector (generation 1) vs the classical baseline on the 8 datasets"
+    )
+    gen.add_argument("--preset", default="quick", choices=PRESETS)
+    gen.add_argument("--datasets", default="all", help="'all' or a list like LR-1,COR-2")
+    gen.add_argument(
+        "--seeds", default="0", help="comma-separated seeds (each decides the rooms and the training)"
+    )
+    gen.add_argument("--cache", default="runs/cache", help="generation-1 detector cache directory")
+    gen.add_argument("--out", default="runs/generic", help="where results.json, results.csv, table.md go")
+    gen.add_argument("--quiet", action="store_true", help="no progress bars")
+    gen.set_defaults(func=_cmd_generic)
     return parser
 
 

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["METHODS", "AlignConfig", "Alignment", "align"]
+__all__ = [
+    "warp_mask","METHODS", "AlignConfig", "Alignment", "align"]
 
 METHODS = ("homography", "ecc", "flow", "none")
 
@@ -475,3 +476,27 @@ def align(
     if chosen is None:
         return _finish(live.copy(), all_valid, identity_diff, np.eye(3), "identity", notes)
     return _finish(chosen.warped, chosen.valid, chosen.diff, chosen.h, used, notes, ratio)
+
+
+def warp_mask(alignment: Alignment, mask: np.ndarray) -> np.ndarray:
+    """A live-frame (H, W) bool mask (e.g. ground-truth change) carried into the reference frame.
+
+    Uses the alignment's own warp with nearest-neighbour sampling, so labels
+    stay binary; pixels outside the warp are False (they are invalid anyway).
+    """
+    if mask.shape != alignment.valid.shape or mask.dtype != np.bool_:
+        raise ValueError(f"mask must be {alignment.valid.shape} bool, got {mask.shape} {mask.dtype}")
+    height, width = mask.shape
+    src = mask.astype(np.uint8)
+    if alignment.flow is not None:
+        ys, xs = np.mgrid[0:height, 0:width].astype(np.float32)
+        map_x, map_y = xs + alignment.flow[..., 0], ys + alignment.flow[..., 1]
+        out = cv2.remap(src, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
+    elif alignment.homography is None or np.array_equal(alignment.homography, np.eye(3)):
+        out = src
+    else:
+        out = cv2.warpPerspective(
+            src, alignment.homography, (width, height), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT
+        )
+    return (out > 0) & alignment.valid
+

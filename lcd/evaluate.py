@@ -1,0 +1,78 @@
+"""Evaluate change masks on a round the way the paper does: on aligned pairs, pooled pixel F-score."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from lcd.align import Alignment, align, warp_mask
+from lcd.baseline import BaselineConfig, classical_change_batch
+from lcd.data.pairs import PairBatch
+from lcd.data.types import Round
+from lcd.metrics import Scores, pooled_scores, threshold
+
+
+@dataclass(frozen=True)
+class AlignedRound:
+    """A live round registered to its reference frames, with ground truth carried along.
+
+    ``pairs.ref`` are reference frames, ``pairs.live`` the warped live frames,
+    ``pairs.change`` the warped ground truth (all False for unlabelled
+    rounds), ``pairs.valid`` the warp's valid pixels.
+    """
+
+    name: str
+    pairs: PairBatch
+    alignments: tuple[Alignment, ...]
+    labelled: bool
+
+
+def align_round(
+    reference: Round, live: Round, method: str = "homography", progress: bool = False
+) -> AlignedRound:
+    """Align every frame of ``live`` to its reference frame (``method`` as in ``lcd.align.align``)."""
+    refs, lives, changes, valids, alignments = [], [], [], [], []
+    for frame in tqdm(live.frames, desc=f"align {live.name}", disable=not progress, leave=False):
+        if frame.reference_index is None or not 0 <= frame.reference_index < len(reference):
+            raise ValueError(
+                f"round {live.name!r} frame {frame.index}: no reference frame {frame.reference_index}"
+            )
+        ref = reference.frames[frame.reference_index].rgb
+        a = align(ref, frame.rgb, method)
+        gt = frame.change_mask if frame.change_mask is not None else np.zeros(a.valid.shape, bool)
+        refs.append(ref)
+        lives.append(a.warped)
+        changes.append(warp_mask(a, gt))
+        valids.append(a.valid)
+        alignments.append(a)
+    pairs = PairBatch(np.stack(refs), np.stack(lives), np.stack(changes), np.stack(valids))
+    return AlignedRound(live.name, pairs, tuple(alignments), live.labelled)
+
+
+def score_masks(pred: np.ndarray, aligned: AlignedRound) -> Scores:
+    """Pooled precision / recall / F of (N, H, W) bool predictions over the valid pixels."""
+    if not aligned.labelled:
+        raise ValueError(f"round {aligned.name!r} has no ground-truth masks to score against")
+    return pooled_scores(pred, aligned.pairs.change, aligned.pairs.valid)
+
+
+def score_probabilities(prob: np.ndarray, aligned: AlignedRound, t: float = 0.5) -> Scores:
+    """``score_masks`` of ``prob > t``."""
+    return score_masks(threshold(prob, t), aligned)
+
+
+def classical_scores(aligned: AlignedRound, config: BaselineConfig = BaselineConfig()) -> Scores:  # noqa: B008
+    """The classical baseline (difference + Otsu + morphology) on the aligned round."""
+    p = aligned.pairs
+    return score_masks(classical_change_batch(p.ref, p.live, p.valid, config), aligned)
+
+
+def detector_scores(
+    predict_fn: Callable[[np.ndarray, np.ndarray], np.ndarray], aligned: AlignedRound, t: float = 0.5
+) -> tuple[Scores, np.ndarray]:
+    """Scores and probabilities of a detector ``predict_fn(ref, live) -> (N, H, W) probabilities``."""
+    prob = predict_fn(aligned.pairs.ref, aligned.pairs.live)
+    return score_probabilities(prob, aligned, t), prob

@@ -1,0 +1,1 @@
+"""Experiments on the simulated datasets (the paper's protocol)."""

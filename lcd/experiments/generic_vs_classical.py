@@ -1,0 +1,120 @@
+"""The generic detector (generation 1 only) against the classical baseline on the simulated datasets.
+
+For each seed and workspace: drive the reference round and both group rounds
+(the workspace is ``Workspace(kind, seed)``), train the generic detector on
+synthetic pairs of the reference frames and the embedded generic bank (or
+load it from the cache), align each test round to the reference frames, and
+score both methods by the pooled pixel F-score over the valid pixels.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import statistics
+import time
+from collections import defaultdict
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from lcd.detect.config import detector_config
+from lcd.detect.train import predict
+from lcd.evaluate import align_round, classical_scores, detector_scores
+from lcd.experiments.datasets import dataset_name
+from lcd.generic import generic_detector
+from lcd.priors import generic_bank
+from lcd.sim.simulator import Workspace
+
+BANK_PER_CATEGORY = 12
+BANK_SIZE = 64  # pixels; pasted objects are far smaller at every preset
+
+
+def run(
+    preset: str,
+    seeds: list[int],
+    datasets: list[tuple[str, int]],
+    cache_dir: str | os.PathLike[str] | None,
+    out_dir: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """One row per (dataset, seed): precision, recall, F (points) of both methods."""
+    det_cfg = detector_config(preset)
+    rows: list[dict[str, Any]] = []
+    kinds: dict[str, list[int]] = defaultdict(list)
+    for kind, group in datasets:
+        kinds[kind].append(group)
+    jobs = [(seed, kind) for seed in seeds for kind in kinds]
+    for seed, kind in tqdm(jobs, desc="workspaces", disable=not progress):
+        t0 = time.perf_counter()
+        bank = generic_bank(BANK_PER_CATEGORY, seed, size=BANK_SIZE)
+        with Workspace(kind, seed=seed, preset=preset) as ws:
+            reference = ws.drive("reference")
+            tests = {g: ws.drive(f"group{g}") for g in kinds[kind]}
+        refs = np.stack([f.rgb for f in reference.frames])
+        model, cached = generic_detector(refs, bank, det_cfg, seed, cache_dir=cache_dir, progress=progress)
+        for g, test in tests.items():
+            aligned = align_round(reference, test)
+            classical = classical_scores(aligned)
+            generic, _ = detector_scores(partial(predict, model), aligned)
+            rows.append(
+                {
+                    "dataset": dataset_name(kind, g),
+                    "seed": seed,
+                    "preset": preset,
+                    "frames": len(test),
+                    "gen1_cached": cached,
+                    "seconds": round(time.perf_counter() - t0, 1),
+                    **{f"classical_{k}": round(100 * v, 2) for k, v in vars(classical).items()},
+                    **{f"generic_{k}": round(100 * v, 2) for k, v in vars(generic).items()},
+                }
+            )
+    if out_dir is not None:
+        write_results(rows, Path(out_dir))
+    return rows
+
+
+def write_results(rows: list[dict[str, Any]], out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(rows, indent=1))
+    with open(out / "results.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / "table.md").write_text(table(rows))
+
+
+def _mean_std(values: list[float]) -> str:
+    if len(values) == 1:
+        return f"{values[0]:.1f}"
+    return f"{statistics.mean(values):.1f} ± {statistics.stdev(values):.1f}"
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """Markdown table: per dataset, F of both methods (mean ± std over seeds) and the gap."""
+    by: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        by[r["dataset"]].append(r)
+    n_seeds = len({r["seed"] for r in rows})
+    lines = [
+        f"| dataset | classical F | generic F | generic - classical | ({n_seeds} seed(s), pooled pixel F, points) |",
+        "|---|---|---|---|---|",
+    ]
+    gaps_all, cl_all, ge_all = [], [], []
+    for name, rs in by.items():
+        cl = [r["classical_f_score"] for r in rs]
+        ge = [r["generic_f_score"] for r in rs]
+        gaps = [g - c for g, c in zip(ge, cl)]
+        cl_all += cl
+        ge_all += ge
+        gaps_all += gaps
+        lines.append(f"| {name} | {_mean_std(cl)} | {_mean_std(ge)} | {_mean_std(gaps)} | |")
+    lines.append(
+        f"| **mean** | {statistics.mean(cl_all):.1f} | {statistics.mean(ge_all):.1f} | "
+        f"{statistics.mean(gaps_all):.1f} | |"
+    )
+    return "\n".join(lines) + "\n"

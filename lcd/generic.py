@@ -1,0 +1,91 @@
+"""The generic detector (generation 1): trained on synthetic pairs from the reference
+frames and a generic object bank, cached on disk by the hash of everything that decides it."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
+from lcd.detect.config import DetectorConfig, config_hash
+from lcd.detect.cscd import CSCDNet
+from lcd.detect.train import train_generation1
+from lcd.priors.types import ObjectPrior
+from lcd.synth import SynthConfig, make_sampler
+
+log = logging.getLogger(__name__)
+
+# Object size prior for synthesis: the robot looks for small objects. sqrt(area) / image
+# height of the simulator's objects is 0.01-0.06 (bench/object_sizes.py, 10th-90th percentile).
+GENERIC_SYNTH = SynthConfig(size_range=(0.012, 0.07), min_size_px=2.0)
+
+
+def generation1_key(
+    references: np.ndarray,
+    priors: Sequence[ObjectPrior],
+    detector: DetectorConfig,
+    synth: SynthConfig,
+    seed: int,
+) -> str:
+    """sha256 of everything that determines a generation-1 detector."""
+    h = hashlib.sha256()
+    h.update(
+        json.dumps(
+            {"detector": config_hash(detector), "synth": asdict(synth), "seed": seed}, sort_keys=True
+        ).encode()
+    )
+    h.update(np.ascontiguousarray(references).tobytes())
+    h.update(str(references.shape).encode())
+    for p in priors:
+        h.update(p.rgb.tobytes())
+        h.update(np.packbits(p.mask).tobytes())
+        h.update(str(p.rgb.shape).encode())
+    return h.hexdigest()
+
+
+def generic_detector(
+    references: np.ndarray,
+    priors: Sequence[ObjectPrior],
+    detector: DetectorConfig,
+    seed: int,
+    synth: SynthConfig = GENERIC_SYNTH,
+    cache_dir: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+) -> tuple[CSCDNet, bool]:
+    """(generation-1 detector, whether it came from the cache).
+
+    Args:
+        references: (N, H, W, 3) uint8 reference frames (the backgrounds of synthesis).
+        priors: the object bank pasted onto them.
+        detector: the detector config (input size must match the frames).
+        seed: training seed.
+        synth: synthesis parameters.
+        cache_dir: where trained detectors are kept, named by ``generation1_key``;
+            None trains every time.
+        progress: show a progress bar while training.
+    """
+    if references.ndim != 4 or references.shape[1:3] != (detector.height, detector.width):
+        raise ValueError(
+            f"reference frames {references.shape} do not match the detector input {detector.height}x{detector.width}"
+        )
+    path = None
+    if cache_dir is not None:
+        path = Path(cache_dir) / f"gen1-{generation1_key(references, priors, detector, synth, seed)[:32]}.pt"
+        if path.exists():
+            model, _, _ = load_checkpoint(path, expected_config=detector)
+            log.info("generation-1 detector from cache %s", path)
+            return model, True
+    model = train_generation1(detector, make_sampler(references, priors, synth), seed, progress=progress)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_checkpoint(
+            path, model, detector, {"seed": seed, "synth": asdict(synth), "n_refs": int(len(references))}
+        )
+    return model, False
