@@ -1,0 +1,244 @@
+"""Checking a knowledge base (``verify``) and describing it (``info``); both only read."""
+
+from __future__ import annotations
+
+import sqlite3
+from dataclasses import dataclass
+from pathlib import Path
+
+from lcd.kb import schema
+from lcd.kb.blobs import TEMP_PREFIX, blob_path, decode_blob, is_blob_name, sha256_file
+from lcd.kb.errors import BlobError, KnowledgeBaseError
+from lcd.kb.rows import BLOB_COLUMNS
+from lcd.kb.store import BLOBS, DB_NAME, KnowledgeBase
+from lcd.kb.types import KINDS
+
+__all__ = ["VerifyReport", "info", "verify"]
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """What ``verify`` found; every problem is one line naming the file or row."""
+
+    root: str
+    n_generations: int
+    n_entries: int
+    n_blobs: int  # blob rows checked
+    database: tuple[str, ...]  # integrity / foreign key / count problems of kb.sqlite
+    missing: tuple[str, ...]  # blob files that rows name but that are absent
+    corrupted: tuple[str, ...]  # blob files whose bytes do not match their name (or do not decode)
+    orphans: tuple[str, ...]  # blob files that no committed row names
+    temp_files: tuple[str, ...]  # temporary files of an interrupted commit
+    unexpected: tuple[str, ...]  # other files or folders under blobs/
+
+    @property
+    def problems(self) -> int:
+        return sum(len(getattr(self, k)) for k in _SECTIONS)
+
+    @property
+    def ok(self) -> bool:
+        """True when nothing is wrong."""
+        return self.problems == 0
+
+    def __str__(self) -> str:
+        head = (
+            f"knowledge base {self.root}: {self.n_generations} generation(s), {self.n_entries} entries, "
+            f"{self.n_blobs} blob(s) checked"
+        )
+        if self.ok:
+            return f"{head}\nOK: every blob present and matching its hash, database integrity ok"
+        lines = [head, f"NOT OK: {self.problems} problem(s)"]
+        for key, title in _SECTIONS.items():
+            items = getattr(self, key)
+            if items:
+                lines.append(f"  {title} ({len(items)}):")
+                lines.extend(f"    {item}" for item in items)
+        return "\n".join(lines)
+
+
+_SECTIONS = {
+    "database": "database problems",
+    "missing": "missing blob files",
+    "corrupted": "corrupted blob files",
+    "orphans": "orphan blob files (no committed row names them)",
+    "temp_files": "temporary files of an interrupted commit",
+    "unexpected": "unexpected files under blobs/",
+}
+
+
+def _database_problems(conn: sqlite3.Connection) -> list[str]:
+    out = [f"integrity_check: {r}" for (r,) in conn.execute("PRAGMA integrity_check").fetchall() if r != "ok"]
+    for table, rowid, parent, _ in conn.execute("PRAGMA foreign_key_check").fetchall():
+        out.append(f"{table} row {rowid} names a missing {parent} row")
+    for column in BLOB_COLUMNS:
+        for (eid,) in conn.execute(
+            f"SELECT id FROM entries WHERE {column} NOT IN (SELECT sha256 FROM blobs)"
+        ):
+            out.append(f"entry {eid} column {column} names no blob row")
+    for (sha,) in conn.execute(
+        "SELECT sha256 FROM blobs WHERE "
+        + " AND ".join(f"sha256 NOT IN (SELECT {c} FROM entries WHERE {c} IS NOT NULL)" for c in BLOB_COLUMNS)
+    ):
+        out.append(f"blob row {sha} is named by no entry")
+    counted = "SELECT generation, n_reference, n_prior, n_detected FROM generations ORDER BY generation"
+    for g, *want in conn.execute(counted).fetchall():
+        got = [conn.execute("SELECT count(*) FROM entries WHERE generation = ? AND kind = ?", (g, k)).fetchone()[0]
+               for k in KINDS]  # fmt: skip
+        if got != want:
+            out.append(
+                f"generation {g} row counts {dict(zip(KINDS, want))} but holds {dict(zip(KINDS, got))}"
+            )
+    return out
+
+
+def _check_blob(
+    blobs_dir: Path, sha: str, kind: str, shape: tuple[int, int], nbytes: int, decode: bool
+) -> str:
+    """'' when blob ``sha`` is sound, else 'missing' or 'corrupted: <reason>'."""
+    path = blob_path(blobs_dir, sha)
+    if not path.is_file():
+        return "missing"
+    size = path.stat().st_size
+    if size != nbytes:
+        return f"corrupted: {size} bytes, its row says {nbytes}"
+    got = sha256_file(path)
+    if got != sha:
+        return f"corrupted: its bytes hash to {got}"
+    if decode:
+        try:
+            arr = decode_blob(path.read_bytes(), kind, path)
+        except BlobError as exc:
+            return f"corrupted: {exc}"
+        if arr.shape[:2] != shape:
+            return f"corrupted: decodes to {arr.shape[:2]}, its row says {shape}"
+    return ""
+
+
+def _named_by(conn: sqlite3.Connection, sha: str) -> str:
+    where = " OR ".join(f"{c} = ?" for c in BLOB_COLUMNS)
+    rows = conn.execute(
+        f"SELECT id, generation, kind FROM entries WHERE {where} ORDER BY id LIMIT 4", (sha,) * 4
+    )
+    names = [f"entry {i} (generation {g}, {k})" for i, g, k in rows.fetchall()]
+    return ", ".join(names) or "no entry"
+
+
+def _scan_files(blobs_dir: Path, known: set[str]) -> tuple[list[str], list[str], list[str]]:
+    """(orphans, temp_files, unexpected) under ``blobs_dir``."""
+    orphans, temp, unexpected = [], [], []
+    if not blobs_dir.is_dir():
+        return orphans, temp, [f"{blobs_dir}: the blobs folder is missing"]
+    for sub in sorted(blobs_dir.iterdir()):
+        if not sub.is_dir() or len(sub.name) != 2:
+            unexpected.append(str(sub))
+            continue
+        for path in sorted(sub.iterdir()):
+            name = path.name
+            if name.startswith(TEMP_PREFIX):
+                temp.append(str(path))
+            elif not (is_blob_name(name) and name[:2] == sub.name and path.is_file()):
+                unexpected.append(str(path))
+            elif name[:64] not in known:
+                orphans.append(str(path))
+    return orphans, temp, unexpected
+
+
+def verify(root: str | Path, decode: bool = False) -> VerifyReport:
+    """Check every blob file against its hash, every row's blobs, orphan files and SQLite integrity.
+
+    Args:
+        root: the knowledge base directory.
+        decode: also decode every PNG and check its kind and size (slower).
+
+    Raises:
+        KnowledgeBaseError: ``root`` is not a knowledge base.
+        SchemaVersionError: its schema version is not this code's.
+    """
+    root = Path(root)
+    db_path, blobs_dir = root / DB_NAME, root / BLOBS
+    if not db_path.is_file():
+        raise KnowledgeBaseError(f"{root}: not a knowledge base ({db_path} is missing)")
+    conn = schema.connect(db_path, readonly=True)
+    try:
+        schema.check_schema(conn, db_path)
+        try:
+            database = _database_problems(conn)
+            blobs = conn.execute(
+                "SELECT sha256, kind, height, width, nbytes FROM blobs ORDER BY sha256"
+            ).fetchall()
+            n_gen = conn.execute("SELECT count(*) FROM generations").fetchone()[0]
+            n_entries = conn.execute("SELECT count(*) FROM entries").fetchone()[0]
+        except sqlite3.DatabaseError as exc:
+            raise KnowledgeBaseError(f"{db_path}: damaged beyond checking ({exc})") from None
+        missing, corrupted = [], []
+        for sha, kind, h, w, nbytes in blobs:
+            problem = _check_blob(blobs_dir, sha, kind, (h, w), nbytes, decode)
+            path = blob_path(blobs_dir, sha)
+            if problem == "missing":
+                missing.append(f"{path} (named by {_named_by(conn, sha)})")
+            elif problem:
+                corrupted.append(f"{path}: {problem} (named by {_named_by(conn, sha)})")
+        orphans, temp, unexpected = _scan_files(blobs_dir, {b[0] for b in blobs})
+    finally:
+        conn.close()
+    return VerifyReport(
+        str(root), n_gen, n_entries, len(blobs), tuple(database), tuple(missing), tuple(corrupted),
+        tuple(orphans), tuple(temp), tuple(unexpected),
+    )  # fmt: skip
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    raise AssertionError("unreachable")
+
+
+def info(root: str | Path) -> str:
+    """A person-readable summary: generations, entries per kind / source / generation, sizes on disk.
+
+    Raises:
+        KnowledgeBaseError: ``root`` is not a knowledge base.
+    """
+    root = Path(root)
+    with KnowledgeBase(root, readonly=True) as kb:
+        conn = kb.conn
+        gens = kb.generations()
+        lines = [f"knowledge base {root} (schema version {kb.meta['schema_version']})"]
+        if not gens:
+            lines.append("no generation committed yet")
+        else:
+            lines.append(
+                f"generations: {len(gens)} ({gens[0].generation} .. {gens[-1].generation}); latest {gens[-1].generation}"
+            )
+            lines.append(
+                f"  {'generation':>10}  {'reference':>9}  {'prior':>6}  {'detected':>8}  policy / note"
+            )
+            for g in gens:
+                c = g.counts
+                lines.append(
+                    f"  {g.generation:>10}  {c['reference']:>9}  {c['prior']:>6}  {c['detected']:>8}  "
+                    f"{g.policy}{'  ' + str(g.note) if g.note else ''}"
+                )
+        rows = conn.execute(
+            "SELECT kind, source, count(*) FROM entries GROUP BY kind, source ORDER BY kind, source"
+        )
+        lines.append("entries by kind / source (latest generation):")
+        lines.extend(f"  {k:<9} {s:<9} {n:>7}" for k, s, n in rows.fetchall())
+        kept = conn.execute(
+            "SELECT kept, count(*) FROM entries WHERE kind = 'prior' GROUP BY kept"
+        ).fetchall()
+        if kept:
+            by = {None: 0, 0: 0, 1: 0} | dict(kept)
+            lines.append(
+                f"  generic priors kept by the filter: {by[1]}, rejected: {by[0]}, not filtered: {by[None]}"
+            )
+        n_blobs, blob_bytes = conn.execute("SELECT count(*), coalesce(sum(nbytes), 0) FROM blobs").fetchone()
+        by_kind = conn.execute(
+            "SELECT kind, count(*), sum(nbytes) FROM blobs GROUP BY kind ORDER BY kind"
+        ).fetchall()
+        db_bytes = sum(p.stat().st_size for p in root.glob(DB_NAME + "*") if p.is_file())
+        lines.append(f"disk: {DB_NAME} {_size(db_bytes)}; {BLOBS}/ {n_blobs} files, {_size(blob_bytes)}")
+        lines.extend(f"  {k:<5} {n:>7} files  {_size(b)}" for k, n, b in by_kind)
+    return "\n".join(lines)

@@ -1,0 +1,425 @@
+"""The knowledge base: an SQLite index (WAL) plus content-addressed PNG blobs, versioned by generation.
+
+Layout of a knowledge base directory ``DIR``::
+
+    DIR/kb.sqlite            the index (plus kb.sqlite-wal / -shm while open)
+    DIR/kb.lock              held (flock) by the one process that has it open for writing
+    DIR/blobs/ab/<sha256>.png
+
+The commit sequence (``KnowledgeBase.commit``) is: write every new blob to a
+temporary file, fsync it, rename it into place, fsync its directory; then
+insert the generation row, the blob rows and the entry rows in one SQLite
+transaction and COMMIT. Until COMMIT returns, no committed row names a new
+blob, so a crash anywhere leaves the last committed generation; the next
+writable open deletes temporary files and blobs that no row names.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import logging
+import os
+import sqlite3
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lcd.kb import schema
+from lcd.kb.blobs import TEMP_PREFIX, blob_path, fsync_dir, is_blob_name, read_blob, write_blob
+from lcd.kb.errors import CommitError, GenerationError, KnowledgeBaseError, LockedError
+from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, Blob, dumps, entry_row, row_entry
+from lcd.kb.types import ENTRY_TYPES, KINDS, PRIOR_SOURCES, Entry
+
+__all__ = ["BLOBS", "DB_NAME", "FAULT_STEPS", "CleanupReport", "GenerationInfo", "KnowledgeBase"]
+
+DB_NAME = "kb.sqlite"
+LOCK_NAME = "kb.lock"
+BLOBS = "blobs"
+SOURCES = ("reference", *PRIOR_SOURCES, "detected")
+# the steps of a commit, in order, as passed to its ``_fault`` hook ("blob_*" once per new blob)
+FAULT_STEPS = (
+    "blob_temp_written",
+    "blob_written",
+    "blobs_synced",
+    "rows_inserted",
+    "before_commit",
+    "committed",
+)
+
+log = logging.getLogger("lcd.kb")
+
+
+def _no_fault(step: str) -> None:
+    """The default commit hook: does nothing."""
+
+
+@dataclass(frozen=True)
+class GenerationInfo:
+    """What one committed generation added."""
+
+    generation: int
+    policy: str  # name of the policy (or step) that committed it
+    note: dict[str, Any]  # free JSON note
+    counts: dict[str, int]  # entries added, by kind (every kind present, zeros included)
+
+    @property
+    def n_entries(self) -> int:
+        return sum(self.counts.values())
+
+
+@dataclass(frozen=True)
+class CleanupReport:
+    """Files a writable open removed: left by a commit that never completed."""
+
+    temp_files: tuple[str, ...]  # interrupted blob writes
+    orphan_blobs: tuple[str, ...]  # blob files that no committed row names
+
+    @property
+    def count(self) -> int:
+        return len(self.temp_files) + len(self.orphan_blobs)
+
+
+class KnowledgeBase:
+    """A persistent, versioned store of reference frames, generic priors and detected priors.
+
+    Open with ``KnowledgeBase(path, create=True)`` (or as a context manager).
+    A writable open takes an exclusive lock (one writer per directory) and
+    removes what an interrupted commit left behind (see ``cleanup``);
+    ``readonly=True`` takes no lock and changes nothing.
+
+    Args:
+        root: the knowledge base directory.
+        create: create an empty knowledge base when ``root`` holds none.
+        readonly: open for reading only.
+
+    Raises:
+        KnowledgeBaseError: ``root`` is not a knowledge base (and ``create`` is False),
+            or its database cannot be read.
+        SchemaVersionError: the database has another schema version.
+        LockedError: another process has it open for writing.
+    """
+
+    def __init__(self, root: str | os.PathLike[str], *, create: bool = False, readonly: bool = False) -> None:
+        self.root = Path(root)
+        self.db_path = self.root / DB_NAME
+        self.blobs_dir = self.root / BLOBS
+        self.readonly = readonly
+        self._lock_fd: int | None = None
+        self._conn: sqlite3.Connection | None = None
+        if create and not readonly:
+            self.root.mkdir(parents=True, exist_ok=True)
+        elif not self.db_path.is_file():
+            raise KnowledgeBaseError(f"{self.root}: not a knowledge base ({self.db_path} is missing)")
+        try:
+            if not readonly:
+                self._lock()
+            self._conn = schema.connect(self.db_path, readonly)
+            if not readonly and schema.is_empty(self._conn):
+                schema.initialize(self._conn)
+                self.blobs_dir.mkdir(exist_ok=True)
+                fsync_dir(self.root)
+            self.meta = schema.check_schema(self._conn, self.db_path)
+            self.cleanup = CleanupReport((), ()) if readonly else self._cleanup()
+        except BaseException:
+            self.close()
+            raise
+
+    # -- lifecycle ------------------------------------------------------------------------
+    def _lock(self) -> None:
+        fd = os.open(self.root / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise LockedError(
+                f"{self.root}: open for writing by another process ({LOCK_NAME} is locked)"
+            ) from None
+        self._lock_fd = fd
+
+    def close(self) -> None:
+        """Close the database and release the write lock (idempotent)."""
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def __enter__(self) -> KnowledgeBase:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def conn(self) -> sqlite3.Connection:
+        if self._conn is None:
+            raise KnowledgeBaseError(f"{self.root}: the knowledge base is closed")
+        return self._conn
+
+    def _query(self, sql: str, params: Iterable[Any] = ()) -> list[tuple[Any, ...]]:
+        try:
+            return self.conn.execute(sql, tuple(params)).fetchall()
+        except sqlite3.DatabaseError as exc:
+            raise KnowledgeBaseError(f"{self.db_path}: query failed ({exc})") from None
+
+    # -- generations ---------------------------------------------------------------------
+    @property
+    def latest(self) -> int | None:
+        """The last committed generation, None before the first commit."""
+        return self._query("SELECT max(generation) FROM generations")[0][0]
+
+    def generations(self) -> list[GenerationInfo]:
+        """Every committed generation, oldest first."""
+        rows = self._query(
+            "SELECT generation, policy, note, n_reference, n_prior, n_detected FROM generations ORDER BY generation"
+        )
+        out = []
+        for g, policy, note, *counts in rows:
+            try:
+                parsed = json.loads(note)
+            except ValueError as exc:
+                raise KnowledgeBaseError(
+                    f"{self.db_path}: generation {g}: note is not valid JSON ({exc})"
+                ) from None
+            out.append(GenerationInfo(g, policy, parsed, dict(zip(KINDS, counts))))
+        return out
+
+    def _resolve(self, generation: int | None) -> int | None:
+        if generation is None:
+            return self.latest
+        committed = [g for (g,) in self._query("SELECT generation FROM generations ORDER BY generation")]
+        if generation not in committed:
+            raise GenerationError(
+                f"{self.root}: generation {generation!r} was never committed (committed: {committed or 'none'})"
+            )
+        return generation
+
+    # -- reading -----------------------------------------------------------------------------
+    def _where(self, generation: int | None, kind: str | None, source: str | None) -> tuple[str, list[Any]]:
+        if kind is not None and kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+        if source is not None and source not in SOURCES:
+            raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
+        g = self._resolve(generation)
+        clauses, params = ["generation <= ?"], [-1 if g is None else g]
+        for column, value in (("kind", kind), ("source", source)):
+            if value is not None:
+                clauses.append(f"{column} = ?")
+                params.append(value)
+        return " AND ".join(clauses), params
+
+    def count(self, generation: int | None = None, kind: str | None = None, source: str | None = None) -> int:
+        """How many entries ``entries`` would return, without reading any blob."""
+        where, params = self._where(generation, kind, source)
+        return int(self._query(f"SELECT count(*) FROM entries WHERE {where}", params)[0][0])
+
+    def entries(
+        self, generation: int | None = None, kind: str | None = None, source: str | None = None
+    ) -> list[Entry]:
+        """Every entry committed at generations <= ``generation`` (default: the latest), in commit order.
+
+        Args:
+            generation: a committed generation, or None for the latest.
+            kind: only entries of this kind ("reference", "prior", "detected").
+            source: only entries of this source ("reference", "generic", "coco", "detected").
+
+        Raises:
+            GenerationError: ``generation`` was never committed.
+            BlobError: a blob file is missing or corrupted (the message names it).
+            KnowledgeBaseError: a row is malformed (the message names it).
+        """
+        where, params = self._where(generation, kind, source)
+        cursor = self.conn.execute(
+            f"SELECT id, {', '.join(COLUMNS)} FROM entries WHERE {where} ORDER BY id", params
+        )
+        names = [d[0] for d in cursor.description]
+        shapes = {
+            sha: (k, (h, w)) for sha, k, h, w in self._query("SELECT sha256, kind, height, width FROM blobs")
+        }
+        return [self._entry(dict(zip(names, row)), shapes) for row in cursor.fetchall()]
+
+    def _entry(self, row: dict[str, Any], shapes: dict[str, tuple[str, tuple[int, int]]]) -> Entry:
+        owner = f"entry {row['id']} (generation {row['generation']}, {row['kind']})"
+        arrays: dict[str, np.ndarray] = {}
+        for column, blob_kind in BLOB_COLUMNS.items():
+            sha = row[column]
+            if sha is None:
+                continue
+            if sha not in shapes or shapes[sha][0] != blob_kind:
+                raise KnowledgeBaseError(
+                    f"{self.db_path}: {owner} column {column} names blob {sha}, which is not a {blob_kind} blob row"
+                )
+            arrays[column] = read_blob(
+                self.blobs_dir, sha, blob_kind, shapes[sha][1], f"{owner} column {column}"
+            )
+        try:
+            return row_entry(row, arrays)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise KnowledgeBaseError(f"{self.db_path}: {owner} is malformed: {exc}") from None
+
+    # -- committing ---------------------------------------------------------------------------
+    def commit(
+        self,
+        generation: int,
+        entries: Iterable[Entry],
+        *,
+        policy: str,
+        note: dict[str, Any] | None = None,
+        _fault: Callable[[str], None] | None = None,
+    ) -> GenerationInfo:
+        """Add ``entries`` as ``generation``, atomically: all of them or, on any failure, none.
+
+        Args:
+            generation: an int greater than every committed generation.
+            entries: new entries (``generation`` None or equal to it, ``entry_id`` None).
+            policy: name of the admission policy (or step) that committed them.
+            note: a free JSON-native note stored with the generation.
+            _fault: test hook, called with each step name of ``FAULT_STEPS``;
+                whatever it raises aborts the commit there.
+
+        Raises:
+            GenerationError: ``generation`` is not greater than the latest one.
+            ValueError / TypeError: an entry or the note is invalid (nothing was written).
+            CommitError: writing failed (e.g. disk full); the knowledge base
+                is still at its previous generation. The cause is chained.
+        """
+        fault = _fault or _no_fault
+        if self.readonly:
+            raise KnowledgeBaseError(f"{self.root}: opened read-only, cannot commit")
+        self._check_next(generation)
+        rows, blobs, counts, note_json = self._prepare(generation, list(entries), policy, note)
+        new = {b.sha256: b for b in blobs if not self._stored(b.sha256)}
+        info = GenerationInfo(generation, policy, json.loads(note_json), counts)
+        try:
+            dirs = {write_blob(self.blobs_dir, b.sha256, b.data, fault) for b in new.values()}
+            for folder in sorted(dirs):
+                fsync_dir(folder)
+            fault("blobs_synced")
+            self._insert(info, note_json, rows, new, fault)
+        except BaseException as exc:
+            self._abort(new)
+            if isinstance(exc, (OSError, sqlite3.Error)):
+                raise CommitError(
+                    f"{self.root}: commit of generation {generation} failed ({exc}); the knowledge base "
+                    f"is still at generation {self.latest}"
+                ) from exc
+            raise
+        fault("committed")
+        return info
+
+    def _check_next(self, generation: int) -> None:
+        if not isinstance(generation, int) or isinstance(generation, bool) or generation < 0:
+            raise GenerationError(f"{self.root}: a generation is an int >= 0, got {generation!r}")
+        latest = self.latest
+        if latest is not None and generation == latest:
+            raise GenerationError(f"{self.root}: generation {generation} is already committed")
+        if latest is not None and generation < latest:
+            raise GenerationError(
+                f"{self.root}: generations are committed in increasing order: {generation} after {latest}"
+            )
+
+    def _prepare(
+        self, generation: int, entries: list[Entry], policy: str, note: dict[str, Any] | None
+    ) -> tuple[list[dict[str, Any]], list[Blob], dict[str, int], str]:
+        if not isinstance(policy, str) or not policy:
+            raise ValueError(f"commit policy must be a non-empty str, got {policy!r}")
+        note = {} if note is None else note
+        if not isinstance(note, dict) or json.loads(dumps(note)) != note:
+            raise ValueError(f"commit note must be a JSON-native dict, got {note!r}")
+        rows, blobs, counts = [], [], dict.fromkeys(KINDS, 0)
+        for i, entry in enumerate(entries):
+            if not isinstance(entry, tuple(ENTRY_TYPES.values())):
+                raise TypeError(f"entries[{i}] is a {type(entry).__name__}, not a knowledge base entry")
+            if entry.entry_id is not None:
+                raise ValueError(
+                    f"entries[{i}] is already committed (entry {entry.entry_id}); entries are immutable"
+                )
+            if entry.generation not in (None, generation):
+                raise ValueError(
+                    f"entries[{i}] says generation {entry.generation}, committed as {generation}"
+                )
+            row, entry_blobs = entry_row(entry, generation)
+            rows.append(row)
+            blobs.extend(entry_blobs)
+            counts[entry.kind] += 1
+        return rows, blobs, counts, dumps(note)
+
+    def _stored(self, sha: str) -> bool:
+        """True when a committed row names blob ``sha`` and its file exists (a missing one is rewritten)."""
+        known = self._query("SELECT 1 FROM blobs WHERE sha256 = ?", (sha,))
+        return bool(known) and blob_path(self.blobs_dir, sha).is_file()
+
+    def _insert(
+        self,
+        info: GenerationInfo,
+        note_json: str,
+        rows: list[dict[str, Any]],
+        new: dict[str, Blob],
+        fault: Callable[[str], None],
+    ) -> None:
+        conn = self.conn
+        conn.execute("BEGIN IMMEDIATE")
+        conn.execute(
+            "INSERT INTO generations (generation, policy, note, n_reference, n_prior, n_detected) "
+            "VALUES (?, ?, ?, ?, ?, ?)",
+            (info.generation, info.policy, note_json, *(info.counts[k] for k in KINDS)),
+        )
+        conn.executemany(
+            "INSERT OR IGNORE INTO blobs (sha256, kind, height, width, nbytes, generation) VALUES (?, ?, ?, ?, ?, ?)",
+            [(b.sha256, b.kind, b.height, b.width, len(b.data), info.generation) for b in new.values()],
+        )
+        conn.executemany(
+            f"INSERT INTO entries ({', '.join(COLUMNS)}) VALUES ({', '.join('?' * len(COLUMNS))})",
+            [tuple(row[c] for c in COLUMNS) for row in rows],
+        )
+        fault("rows_inserted")
+        fault("before_commit")
+        conn.execute("COMMIT")
+
+    def _abort(self, new: dict[str, Blob]) -> None:
+        """After a failed commit: roll back, then remove the new blob files that no committed row names."""
+        try:
+            if self.conn.in_transaction:
+                self.conn.execute("ROLLBACK")
+            for sha in new:
+                if not self._query("SELECT 1 FROM blobs WHERE sha256 = ?", (sha,)):
+                    blob_path(self.blobs_dir, sha).unlink(missing_ok=True)
+        except (OSError, sqlite3.Error, KnowledgeBaseError) as exc:  # the next writable open cleans up
+            log.warning(
+                "%s: could not clean up after a failed commit (%s); the next open will", self.root, exc
+            )
+
+    def _cleanup(self) -> CleanupReport:
+        """Delete temporary files and blob files that no committed row names; log what was removed."""
+        known = {sha for (sha,) in self._query("SELECT sha256 FROM blobs")}
+        temp, orphans, touched = [], [], set()
+        for sub in (
+            sorted(p for p in self.blobs_dir.iterdir() if p.is_dir()) if self.blobs_dir.is_dir() else []
+        ):
+            for path in sorted(sub.iterdir()):
+                name = path.name
+                if name.startswith(TEMP_PREFIX) and path.is_file():
+                    temp.append(str(path))
+                elif (
+                    is_blob_name(name) and name[:2] == sub.name and name[:64] not in known and path.is_file()
+                ):
+                    orphans.append(str(path))
+                else:
+                    continue
+                path.unlink()
+                touched.add(sub)
+        for sub in sorted(touched):
+            fsync_dir(sub)
+        if temp or orphans:
+            log.warning(
+                "%s: removed %d temporary file(s) and %d orphan blob(s) left by an interrupted commit",
+                self.root,
+                len(temp),
+                len(orphans),
+            )
+        return CleanupReport(tuple(temp), tuple(orphans))
