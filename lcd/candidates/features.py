@@ -1,8 +1,9 @@
 """Per-component feature computation (see ``FEATURES`` in :mod:`lcd.candidates.types`).
 
-The frame-wide work (grey images, Sobel gradients, residual statistics) is done
-once in :func:`frame_context`; :func:`component_features` then only touches the
-component's bbox grown by ``ring_px`` pixels on each side. All functions are pure.
+The frame-wide work (grey images, residual statistics) is done once in
+:func:`frame_context`; :func:`component_features` then only touches the
+component's bbox grown by ``ring_px`` pixels on each side (Sobel gradients are
+computed on that crop, equal to the whole frame's). All functions are pure.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ __all__ = [
     "Region",
     "component_features",
     "frame_context",
+    "gradients",
     "make_region",
+    "patch_gradients",
     "set_filter_scores",
 ]
 
@@ -37,10 +40,6 @@ class FrameContext:
     valid: np.ndarray  # (H, W) bool
     grey_live: np.ndarray  # (H, W) float32, 0..255
     grey_ref: np.ndarray  # (H, W) float32, 0..255
-    grad_live: np.ndarray  # (H, W, 2) float32 Sobel (gx, gy) of grey / 255
-    grad_ref: np.ndarray  # (H, W, 2) float32
-    mag_live: np.ndarray  # (H, W) float32 magnitude / 4, clipped to [0, 1]
-    mag_ref: np.ndarray  # (H, W) float32
     residual_map: np.ndarray | None  # (H, W) float32, 0..255, or None
     residual_global: float  # 0..255
     has_residual: bool
@@ -60,12 +59,31 @@ class Region:
     centroid: tuple[float, float]  # x, y pixels
 
 
-def _gradients(grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def gradients(grey: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(gx, gy, magnitude) of a 0..255 grey image: 3x3 Sobel of grey / 255, replicated border.
+
+    The magnitude is divided by 4 (the most a 3x3 Sobel of a [0, 1] image reaches
+    per axis) and clipped to [0, 1]. All three are (h, w) float32.
+    """
     g = grey / np.float32(255.0)
     gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REPLICATE)
     gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE)
     mag = np.minimum(np.sqrt(gx * gx + gy * gy) / np.float32(_SOBEL_MAX), np.float32(1.0))
-    return np.dstack([gx, gy]), mag
+    return gx, gy, mag
+
+
+def patch_gradients(grey: np.ndarray, rows: slice, cols: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`gradients` of the whole frame, cropped to ``rows, cols``, at the cost of the crop.
+
+    The crop is filtered with one extra pixel of context on each side (where the
+    image has one), so the result equals cropping the whole frame's gradients.
+    """
+    height, width = grey.shape
+    r0, c0 = max(0, rows.start - 1), max(0, cols.start - 1)
+    r1, c1 = min(height, rows.stop + 1), min(width, cols.stop + 1)
+    inner = (slice(rows.start - r0, rows.stop - r0), slice(cols.start - c0, cols.stop - c0))
+    gx, gy, mag = gradients(grey[r0:r1, c0:c1])
+    return gx[inner], gy[inner], mag[inner]
 
 
 def frame_context(
@@ -80,8 +98,6 @@ def frame_context(
     """Precompute what every component's features need (inputs already checked)."""
     grey_live = cv2.cvtColor(live, cv2.COLOR_RGB2GRAY).astype(np.float32)
     grey_ref = cv2.cvtColor(ref, cv2.COLOR_RGB2GRAY).astype(np.float32)
-    grad_live, mag_live = _gradients(grey_live)
-    grad_ref, mag_ref = _gradients(grey_ref)
     residual_map: np.ndarray | None = None
     if residual is None:
         residual_global = 0.0
@@ -92,7 +108,7 @@ def frame_context(
         residual_global = float(residual)
     n_valid = int(valid.sum())
     return FrameContext(
-        prob, live, ref, valid, grey_live, grey_ref, grad_live, grad_ref, mag_live, mag_ref,
+        prob, live, ref, valid, grey_live, grey_ref,
         residual_map, residual_global, residual is not None, n_components,
         n_above / n_valid if n_valid else 0.0,
     )  # fmt: skip
@@ -162,18 +178,18 @@ def _alignment(ctx: FrameContext, region: Region, ring_valid: np.ndarray) -> dic
 
 def _structure(ctx: FrameContext, region: Region) -> dict[str, float]:
     area = ctx.valid[region.rows, region.cols]  # the valid part of the dilated bbox
-    m_live = ctx.mag_live[region.rows, region.cols][area].astype(np.float64)
-    m_ref = ctx.mag_ref[region.rows, region.cols][area].astype(np.float64)
-    g_live = ctx.grad_live[region.rows, region.cols][area].astype(np.float64)  # (n, 2)
-    g_ref = ctx.grad_ref[region.rows, region.cols][area].astype(np.float64)
-    energy = float((g_live * g_live).sum()) * float((g_ref * g_ref).sum())
-    corr = float((g_live * g_ref).sum()) / np.sqrt(energy) if energy > _FLAT else 0.0
-    edge_live, edge_ref = _mean(m_live), _mean(m_ref)
+    gx_l, gy_l, m_l = patch_gradients(ctx.grey_live, region.rows, region.cols)
+    gx_r, gy_r, m_r = patch_gradients(ctx.grey_ref, region.rows, region.cols)
+    gx_l, gy_l, m_l = (a[area].astype(np.float64) for a in (gx_l, gy_l, m_l))  # (n,)
+    gx_r, gy_r, m_r = (a[area].astype(np.float64) for a in (gx_r, gy_r, m_r))
+    energy = float((gx_l * gx_l + gy_l * gy_l).sum()) * float((gx_r * gx_r + gy_r * gy_r).sum())
+    corr = float((gx_l * gx_r + gy_l * gy_r).sum()) / np.sqrt(energy) if energy > _FLAT else 0.0
+    edge_live, edge_ref = _mean(m_l), _mean(m_r)
     return {
         "edge_live": edge_live,
         "edge_ref": edge_ref,
         "edge_diff": edge_live - edge_ref,
-        "edge_change": _mean(np.abs(m_live - m_ref)),
+        "edge_change": _mean(np.abs(m_l - m_r)),
         "grad_corr": float(np.clip(corr, -1.0, 1.0)),
     }
 

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lcd.candidates import FEATURE_NAMES, FEATURES, extract_candidates, feature_index, feature_matrix
+from lcd.candidates.features import gradients, patch_gradients
 
 from .helpers import floor, pair, prob_from
 
@@ -173,3 +174,13 @@ def test_pasted_object_differs_from_a_shadow() -> None:
     assert obj["chroma_change"] > 3 * shadow["chroma_change"]
     assert shadow["log_brightness"] == pytest.approx(math.log2(0.7), abs=0.05)
     assert shadow["grad_corr"] > obj["grad_corr"]
+
+
+@pytest.mark.parametrize(
+    ("rows", "cols"), [(slice(0, 5), slice(0, 7)), (slice(3, 9), slice(2, 11)), (slice(7, 12), slice(9, 16))]
+)
+def test_patch_gradients_equal_whole_frame_gradients(rows: slice, cols: slice) -> None:
+    grey = floor(12, 16, np.random.default_rng(5))[..., 0].astype(np.float32)
+    whole = gradients(grey)
+    for got, want in zip(patch_gradients(grey, rows, cols), whole):
+        np.testing.assert_array_equal(got, want[rows, cols])
