@@ -49,6 +49,17 @@ def _cmd_generic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_kb(args: argparse.Namespace) -> int:
+    from lcd.kb import info, verify
+
+    if args.kb_command == "info":
+        print(info(args.dir))
+        return 0
+    report = verify(args.dir, decode=args.decode)
+    print(report)
+    return 0 if report.ok else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcd", description="Lifelong change detection.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -69,6 +80,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--overwrite", action="store_true", help="replace an existing dataset folder")
     sim.add_argument("--quiet", action="store_true", help="no progress bars")
     sim.set_defaults(func=_cmd_sim)
+    kb = sub.add_parser("kb", help="inspect a knowledge base: 'info' summarises it, 'verify' checks it")
+    kb_sub = kb.add_subparsers(dest="kb_command", required=True)
+    kb_info = kb_sub.add_parser("info", help="generations, entries per kind / source, sizes on disk")
+    kb_info.add_argument("dir")
+    kb_verify = kb_sub.add_parser("verify", help="check hashes, rows, integrity (exit 0 ok, 1 not)")
+    kb_verify.add_argument("dir")
+    kb_verify.add_argument("--decode", action="store_true", help="also decode every PNG (slower)")
+    kb.set_defaults(func=_cmd_kb)
 
     gen = sub.add_parser(
         "generic", help="generic detector (generation 1) vs the classical baseline on the 8 datasets"

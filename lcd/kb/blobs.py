@@ -18,6 +18,7 @@ import hashlib
 import os
 import struct
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -27,6 +28,7 @@ from lcd.kb.errors import BlobError
 
 __all__ = [
     "BLOB_KINDS",
+    "BlobScan",
     "TEMP_PREFIX",
     "blob_path",
     "decode_blob",
@@ -34,6 +36,7 @@ __all__ = [
     "fsync_dir",
     "is_blob_name",
     "read_blob",
+    "scan_blobs",
     "sha256_file",
     "write_blob",
 ]
@@ -137,6 +140,34 @@ def write_blob(blobs_dir: Path, sha: str, data: bytes, fault: Callable[[str], No
         raise
     fault("blob_written")
     return folder
+
+
+# -- scanning --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BlobScan:
+    """The files under ``blobs/`` that are not committed blobs."""
+
+    orphans: tuple[Path, ...]  # blob-named files that no blob row names
+    temp_files: tuple[Path, ...]  # temporary files of an interrupted write
+    unexpected: tuple[Path, ...]  # anything else (misplaced or foreign files and folders)
+
+
+def scan_blobs(blobs_dir: Path, known: set[str]) -> BlobScan:
+    """Sort the files under ``blobs_dir`` that are not among the ``known`` blob names (sorted paths)."""
+    orphans, temp, unexpected = [], [], []
+    for sub in sorted(blobs_dir.iterdir()):
+        if not sub.is_dir() or len(sub.name) != 2:
+            unexpected.append(sub)
+            continue
+        for path in sorted(sub.iterdir()):
+            name = path.name
+            if name.startswith(TEMP_PREFIX) and path.is_file():
+                temp.append(path)
+            elif not (is_blob_name(name) and name[:2] == sub.name and path.is_file()):
+                unexpected.append(path)
+            elif name[:64] not in known:
+                orphans.append(path)
+    return BlobScan(tuple(orphans), tuple(temp), tuple(unexpected))
 
 
 # -- reading ---------------------------------------------------------------------------

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lcd.kb import schema
-from lcd.kb.blobs import TEMP_PREFIX, blob_path, decode_blob, is_blob_name, sha256_file
+from lcd.kb.blobs import blob_path, decode_blob, scan_blobs, sha256_file
 from lcd.kb.errors import BlobError, KnowledgeBaseError
 from lcd.kb.rows import BLOB_COLUMNS
 from lcd.kb.store import BLOBS, DB_NAME, KnowledgeBase
@@ -123,26 +123,6 @@ def _named_by(conn: sqlite3.Connection, sha: str) -> str:
     return ", ".join(names) or "no entry"
 
 
-def _scan_files(blobs_dir: Path, known: set[str]) -> tuple[list[str], list[str], list[str]]:
-    """(orphans, temp_files, unexpected) under ``blobs_dir``."""
-    orphans, temp, unexpected = [], [], []
-    if not blobs_dir.is_dir():
-        return orphans, temp, [f"{blobs_dir}: the blobs folder is missing"]
-    for sub in sorted(blobs_dir.iterdir()):
-        if not sub.is_dir() or len(sub.name) != 2:
-            unexpected.append(str(sub))
-            continue
-        for path in sorted(sub.iterdir()):
-            name = path.name
-            if name.startswith(TEMP_PREFIX):
-                temp.append(str(path))
-            elif not (is_blob_name(name) and name[:2] == sub.name and path.is_file()):
-                unexpected.append(str(path))
-            elif name[:64] not in known:
-                orphans.append(str(path))
-    return orphans, temp, unexpected
-
-
 def verify(root: str | Path, decode: bool = False) -> VerifyReport:
     """Check every blob file against its hash, every row's blobs, orphan files and SQLite integrity.
 
@@ -178,12 +158,18 @@ def verify(root: str | Path, decode: bool = False) -> VerifyReport:
                 missing.append(f"{path} (named by {_named_by(conn, sha)})")
             elif problem:
                 corrupted.append(f"{path}: {problem} (named by {_named_by(conn, sha)})")
-        orphans, temp, unexpected = _scan_files(blobs_dir, {b[0] for b in blobs})
+        if blobs_dir.is_dir():
+            scan = scan_blobs(blobs_dir, {b[0] for b in blobs})
+            orphans, temp, unexpected = (
+                tuple(map(str, x)) for x in (scan.orphans, scan.temp_files, scan.unexpected)
+            )
+        else:
+            orphans, temp, unexpected = (), (), (f"{blobs_dir}: the blobs folder is missing",)
     finally:
         conn.close()
     return VerifyReport(
         str(root), n_gen, n_entries, len(blobs), tuple(database), tuple(missing), tuple(corrupted),
-        tuple(orphans), tuple(temp), tuple(unexpected),
+        orphans, temp, unexpected,
     )  # fmt: skip
 
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from lcd.kb import schema
-from lcd.kb.blobs import TEMP_PREFIX, blob_path, fsync_dir, is_blob_name, read_blob, write_blob
+from lcd.kb.blobs import blob_path, fsync_dir, read_blob, scan_blobs, write_blob
 from lcd.kb.errors import CommitError, GenerationError, KnowledgeBaseError, LockedError
 from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, Blob, dumps, entry_row, row_entry
 from lcd.kb.types import ENTRY_TYPES, KINDS, PRIOR_SOURCES, Entry
@@ -396,30 +396,19 @@ class KnowledgeBase:
 
     def _cleanup(self) -> CleanupReport:
         """Delete temporary files and blob files that no committed row names; log what was removed."""
+        if not self.blobs_dir.is_dir():
+            raise KnowledgeBaseError(f"{self.root}: the blobs folder {self.blobs_dir} is missing")
         known = {sha for (sha,) in self._query("SELECT sha256 FROM blobs")}
-        temp, orphans, touched = [], [], set()
-        for sub in (
-            sorted(p for p in self.blobs_dir.iterdir() if p.is_dir()) if self.blobs_dir.is_dir() else []
-        ):
-            for path in sorted(sub.iterdir()):
-                name = path.name
-                if name.startswith(TEMP_PREFIX) and path.is_file():
-                    temp.append(str(path))
-                elif (
-                    is_blob_name(name) and name[:2] == sub.name and name[:64] not in known and path.is_file()
-                ):
-                    orphans.append(str(path))
-                else:
-                    continue
-                path.unlink()
-                touched.add(sub)
-        for sub in sorted(touched):
-            fsync_dir(sub)
-        if temp or orphans:
+        scan = scan_blobs(self.blobs_dir, known)
+        for path in scan.temp_files + scan.orphans:
+            path.unlink()
+        for folder in sorted({p.parent for p in scan.temp_files + scan.orphans}):
+            fsync_dir(folder)
+        if scan.temp_files or scan.orphans:
             log.warning(
                 "%s: removed %d temporary file(s) and %d orphan blob(s) left by an interrupted commit",
                 self.root,
-                len(temp),
-                len(orphans),
+                len(scan.temp_files),
+                len(scan.orphans),
             )
-        return CleanupReport(tuple(temp), tuple(orphans))
+        return CleanupReport(tuple(map(str, scan.temp_files)), tuple(map(str, scan.orphans)))
