@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -184,3 +185,16 @@ def test_patch_gradients_equal_whole_frame_gradients(rows: slice, cols: slice) -
     whole = gradients(grey)
     for got, want in zip(patch_gradients(grey, rows, cols), whole):
         np.testing.assert_array_equal(got, want[rows, cols])
+
+
+def test_docs_list_every_feature_in_order() -> None:
+    import lcd.candidates
+
+    path = Path(__file__).resolve().parents[3] / "docs" / "candidates.md"
+    rows = [
+        line.split("|") for line in path.read_text().splitlines() if line.startswith("| ") and "`" in line
+    ]
+    table = [(int(r[1]), r[2].strip().strip("`")) for r in rows if r[1].strip().isdigit()]
+    assert table == list(enumerate(FEATURE_NAMES))
+    for name in FEATURE_NAMES:
+        assert name in (lcd.candidates.__doc__ or ""), name
