@@ -56,7 +56,9 @@ def candidate_truth(
 
     Args:
         candidates: candidates of one frame (all of one ``image_shape``).
-        gt_mask: (H, W) bool true change mask of that frame.
+        gt_mask: (H, W) bool true change mask of that frame, in the same (aligned,
+            reference) pixel frame as the candidates: a simulator's mask is in the
+            live camera's pixels, so warp it with the alignment first.
         valid: optional (H, W) bool; true change outside it is ignored (it cannot
             be detected), so ground-truth components are cut to the valid pixels.
         real_precision: a candidate ``is_real`` when at least this fraction of its
