@@ -18,6 +18,7 @@ import hashlib
 import os
 import struct
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,11 +39,12 @@ __all__ = [
     "read_blob",
     "scan_blobs",
     "sha256_file",
-    "write_blob",
+    "write_blobs",
 ]
 
 BLOB_KINDS = ("rgb", "mask")
 TEMP_PREFIX = ".tmp-"  # blob files being written; the only temporary files in blobs/
+WRITE_WORKERS = 8  # threads writing and fsyncing blob files of one commit
 MAX_PIXELS = 64_000_000  # refuse to decode larger images
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _HEX = frozenset("0123456789abcdef")
@@ -107,39 +109,56 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def write_blob(blobs_dir: Path, sha: str, data: bytes, fault: Callable[[str], None]) -> Path:
-    """Write ``data`` as blob ``sha``: temporary file, flush + fsync, rename into place.
+def _write_temp(path: Path, data: bytes, fault: Callable[[str], None]) -> None:
+    """Write ``data`` to the new temporary file ``path`` and fsync it."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        _write_all(fd, data)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    fault("blob_temp_written")
 
-    The caller fsyncs the blob's directory (see :func:`fsync_dir`) before it
-    names the blob in a row. ``fault`` is called with "blob_temp_written"
-    (temporary file fsynced, not renamed) and "blob_written" (renamed).
 
-    Returns:
-        The directory the blob was renamed into.
+def write_blobs(
+    blobs_dir: Path, blobs: dict[str, bytes], fault: Callable[[str], None], workers: int = WRITE_WORKERS
+) -> None:
+    """Make ``blobs`` (name -> PNG bytes) durable under ``blobs_dir`` before any row names them.
+
+    Sequence: every blob goes to a temporary file in its final folder, written
+    and fsynced (``workers`` threads in parallel: fsyncs that overlap share
+    the file system's journal commits); only when all are durable is each
+    renamed into place; then every folder that changed is fsynced, so the
+    renames are durable too. ``fault`` is called with "blob_temp_written"
+    after each temporary file and "blob_written" after each rename.
 
     Raises:
-        OSError: the write, fsync or rename failed; the temporary file is removed.
+        OSError: a write, fsync or rename failed (e.g. ENOSPC); every temporary
+            file is removed, blobs already renamed stay for the caller to remove.
     """
-    final = blob_path(blobs_dir, sha)
-    folder = final.parent
-    if not folder.is_dir():
+    folders = sorted({blob_path(blobs_dir, sha).parent for sha in blobs})
+    new_folders = [f for f in folders if not f.is_dir()]
+    for folder in new_folders:
         folder.mkdir()
+    if new_folders:
         fsync_dir(blobs_dir)
-    tmp = folder / f"{TEMP_PREFIX}{sha}-{os.getpid()}.png"
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    temps = {
+        sha: blob_path(blobs_dir, sha).with_name(f"{TEMP_PREFIX}{sha}-{os.getpid()}.png") for sha in blobs
+    }
     try:
-        try:
-            _write_all(fd, data)
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        fault("blob_temp_written")
-        os.replace(tmp, final)
+        with ThreadPoolExecutor(max_workers=max(1, min(workers, len(blobs)))) as pool:
+            futures = [pool.submit(_write_temp, temps[sha], data, fault) for sha, data in blobs.items()]
+        for future in futures:  # every write has finished; raise the first failure
+            future.result()
+        for sha, tmp in temps.items():
+            os.replace(tmp, blob_path(blobs_dir, sha))
+            fault("blob_written")
+        for folder in folders:
+            fsync_dir(folder)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        for tmp in temps.values():
+            tmp.unlink(missing_ok=True)
         raise
-    fault("blob_written")
-    return folder
 
 
 # -- scanning --------------------------------------------------------------------------

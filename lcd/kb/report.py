@@ -210,7 +210,7 @@ def info(root: str | Path) -> str:
         rows = conn.execute(
             "SELECT kind, source, count(*) FROM entries GROUP BY kind, source ORDER BY kind, source"
         )
-        lines.append("entries by kind / source (latest generation):")
+        lines.append("entries by kind / source (all generations):")
         lines.extend(f"  {k:<9} {s:<9} {n:>7}" for k, s, n in rows.fetchall())
         kept = conn.execute(
             "SELECT kept, count(*) FROM entries WHERE kind = 'prior' GROUP BY kept"

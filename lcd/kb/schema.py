@@ -96,6 +96,7 @@ def connect(db_path: Path, readonly: bool) -> sqlite3.Connection:
             conn = sqlite3.connect(db_path, isolation_level=None, timeout=30.0)
         conn.execute("PRAGMA foreign_keys = ON")
         if not readonly:
+            conn.execute("PRAGMA journal_mode = WAL")
             conn.execute("PRAGMA synchronous = FULL")
     except sqlite3.Error as exc:
         raise KnowledgeBaseError(f"{db_path}: cannot be opened as an SQLite database ({exc})") from None
@@ -103,7 +104,10 @@ def connect(db_path: Path, readonly: bool) -> sqlite3.Connection:
 
 
 def initialize(conn: sqlite3.Connection) -> None:
-    """Create the schema and the meta rows in one transaction, then switch the journal to WAL."""
+    """Create the schema and the meta rows in one transaction (the connection is in WAL mode)."""
+    mode = conn.execute("PRAGMA journal_mode").fetchone()[0]
+    if mode != "wal":
+        raise KnowledgeBaseError(f"could not switch the database to WAL mode (journal mode is {mode!r})")
     created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     conn.execute("BEGIN IMMEDIATE")
     try:
@@ -117,9 +121,6 @@ def initialize(conn: sqlite3.Connection) -> None:
     except BaseException:
         conn.execute("ROLLBACK")
         raise
-    mode = conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
-    if mode != "wal":
-        raise KnowledgeBaseError(f"could not switch the database to WAL mode (journal mode is {mode!r})")
 
 
 def is_empty(conn: sqlite3.Connection) -> bool:

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from lcd.kb import schema
-from lcd.kb.blobs import blob_path, fsync_dir, read_blob, scan_blobs, write_blob
+from lcd.kb.blobs import blob_path, fsync_dir, read_blob, scan_blobs, write_blobs
 from lcd.kb.errors import CommitError, GenerationError, KnowledgeBaseError, LockedError
 from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, Blob, dumps, entry_row, row_entry
 from lcd.kb.types import ENTRY_TYPES, KINDS, PRIOR_SOURCES, Entry
@@ -118,9 +118,9 @@ class KnowledgeBase:
             if not readonly:
                 self._lock()
             self._conn = schema.connect(self.db_path, readonly)
-            if not readonly and schema.is_empty(self._conn):
-                schema.initialize(self._conn)
+            if create and not readonly and schema.is_empty(self._conn):
                 self.blobs_dir.mkdir(exist_ok=True)
+                schema.initialize(self._conn)
                 fsync_dir(self.root)
             self.meta = schema.check_schema(self._conn, self.db_path)
             self.cleanup = CleanupReport((), ()) if readonly else self._cleanup()
@@ -296,9 +296,8 @@ class KnowledgeBase:
         new = {b.sha256: b for b in blobs if not self._stored(b.sha256)}
         info = GenerationInfo(generation, policy, json.loads(note_json), counts)
         try:
-            dirs = {write_blob(self.blobs_dir, b.sha256, b.data, fault) for b in new.values()}
-            for folder in sorted(dirs):
-                fsync_dir(folder)
+            if new:
+                write_blobs(self.blobs_dir, {sha: b.data for sha, b in new.items()}, fault)
             fault("blobs_synced")
             self._insert(info, note_json, rows, new, fault)
         except BaseException as exc:

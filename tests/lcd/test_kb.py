@@ -362,11 +362,11 @@ def test_a_full_disk_during_a_blob_write_leaves_the_previous_generation(kb_dir, 
 
     monkeypatch.setattr(blobs_mod, "_write_all", fill_up)
     with KnowledgeBase(kb_dir) as kb:
-        before = kb.entries()
+        before, files = kb.entries(), _files(kb_dir)
         with pytest.raises(CommitError, match=r"No space left on device.*still at generation 1") as err:
             kb.commit(2, make_entries(2), policy="paper")
         assert isinstance(err.value.__cause__, OSError) and err.value.__cause__.errno == errno.ENOSPC
-        assert kb.latest == 1 and len(calls) == 3
+        assert kb.latest == 1 and len(calls) >= 3 and _files(kb_dir) == files  # no temp file, no orphan
         _same(kb.entries(), before)
         monkeypatch.setattr(blobs_mod, "_write_all", real)
         kb.commit(2, make_entries(2), policy="paper")
