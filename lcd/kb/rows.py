@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -11,13 +12,14 @@ import numpy as np
 from lcd.kb.blobs import blob_name, encode_blob
 from lcd.kb.types import DetectedEntry, Entry, PriorEntry, ReferenceEntry
 
-__all__ = ["BLOB_COLUMNS", "COLUMNS", "Blob", "dumps", "entry_row", "row_entry"]
+__all__ = ["BLOB_COLUMNS", "COLUMNS", "Blob", "dumps", "encode_entries", "entry_row", "row_entry"]
 
 # entries columns, in insertion order (``id`` is assigned by SQLite)
 COLUMNS = (
     "generation", "kind", "source", "category", "round", "frame_id", "rgb", "mask", "frame_rgb",
     "frame_mask", "bbox", "confidence", "filter_score", "kept", "policy", "features", "meta",
 )  # fmt: skip
+ENCODE_WORKERS = 4  # threads encoding a commit's PNGs
 BLOB_COLUMNS = {"rgb": "rgb", "mask": "mask", "frame_rgb": "rgb", "frame_mask": "mask"}  # column -> blob kind
 
 
@@ -42,8 +44,8 @@ def _blob(arr: np.ndarray, kind: str) -> Blob:
     return Blob(blob_name(data), kind, int(arr.shape[0]), int(arr.shape[1]), data)
 
 
-def entry_row(entry: Entry, generation: int) -> tuple[dict[str, Any], list[Blob]]:
-    """The row (column -> value) for ``entry`` committed at ``generation`` and the blobs it names."""
+def entry_row(entry: Entry, generation: int) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The row (column -> value; blob columns still None) for ``entry`` at ``generation``, and its arrays by column."""
     arrays: dict[str, np.ndarray] = {"rgb": entry.rgb}
     row: dict[str, Any] = dict.fromkeys(COLUMNS)
     row.update(generation=generation, kind=entry.kind, source=entry.source, meta=dumps(entry.meta))
@@ -67,12 +69,28 @@ def entry_row(entry: Entry, generation: int) -> tuple[dict[str, Any], list[Blob]
         )
     else:
         raise TypeError(f"not a knowledge base entry: {type(entry).__name__}")
-    blobs = []
-    for column, arr in arrays.items():
-        blob = _blob(arr, BLOB_COLUMNS[column])
-        row[column] = blob.sha256
-        blobs.append(blob)
-    return row, blobs
+    return row, arrays
+
+
+def encode_entries(
+    entries: list[Entry], generation: int, workers: int = ENCODE_WORKERS
+) -> tuple[list[dict[str, Any]], dict[str, Blob]]:
+    """The rows of ``entries`` (blob columns filled in) and the blobs they name, by sha256.
+
+    Each distinct array object is encoded once (several detections share
+    their frame), in ``workers`` threads (OpenCV's PNG encoder releases the GIL).
+    """
+    pairs = [entry_row(e, generation) for e in entries]
+    unique: dict[tuple[int, str], np.ndarray] = {}
+    for _, arrays in pairs:
+        for column, arr in arrays.items():
+            unique.setdefault((id(arr), BLOB_COLUMNS[column]), arr)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        encoded = dict(zip(unique, pool.map(lambda item: _blob(item[1], item[0][1]), unique.items())))
+    for row, arrays in pairs:
+        for column, arr in arrays.items():
+            row[column] = encoded[(id(arr), BLOB_COLUMNS[column])].sha256
+    return [row for row, _ in pairs], {b.sha256: b for b in encoded.values()}
 
 
 def row_entry(row: dict[str, Any], arrays: dict[str, np.ndarray]) -> Entry:

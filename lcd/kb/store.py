@@ -31,7 +31,7 @@ import numpy as np
 from lcd.kb import schema
 from lcd.kb.blobs import blob_path, fsync_dir, read_blob, scan_blobs, write_blobs
 from lcd.kb.errors import CommitError, GenerationError, KnowledgeBaseError, LockedError
-from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, Blob, dumps, entry_row, row_entry
+from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, Blob, dumps, encode_entries, row_entry
 from lcd.kb.types import ENTRY_TYPES, KINDS, PRIOR_SOURCES, Entry
 
 __all__ = ["BLOBS", "DB_NAME", "FAULT_STEPS", "CleanupReport", "GenerationInfo", "KnowledgeBase"]
@@ -293,7 +293,7 @@ class KnowledgeBase:
             raise KnowledgeBaseError(f"{self.root}: opened read-only, cannot commit")
         self._check_next(generation)
         rows, blobs, counts, note_json = self._prepare(generation, list(entries), policy, note)
-        new = {b.sha256: b for b in blobs if not self._stored(b.sha256)}
+        new = {sha: b for sha, b in blobs.items() if not self._stored(sha)}
         info = GenerationInfo(generation, policy, json.loads(note_json), counts)
         try:
             if new:
@@ -324,13 +324,13 @@ class KnowledgeBase:
 
     def _prepare(
         self, generation: int, entries: list[Entry], policy: str, note: dict[str, Any] | None
-    ) -> tuple[list[dict[str, Any]], list[Blob], dict[str, int], str]:
+    ) -> tuple[list[dict[str, Any]], dict[str, Blob], dict[str, int], str]:
         if not isinstance(policy, str) or not policy:
             raise ValueError(f"commit policy must be a non-empty str, got {policy!r}")
         note = {} if note is None else note
         if not isinstance(note, dict) or json.loads(dumps(note)) != note:
             raise ValueError(f"commit note must be a JSON-native dict, got {note!r}")
-        rows, blobs, counts = [], [], dict.fromkeys(KINDS, 0)
+        counts = dict.fromkeys(KINDS, 0)
         for i, entry in enumerate(entries):
             if not isinstance(entry, tuple(ENTRY_TYPES.values())):
                 raise TypeError(f"entries[{i}] is a {type(entry).__name__}, not a knowledge base entry")
@@ -342,10 +342,8 @@ class KnowledgeBase:
                 raise ValueError(
                     f"entries[{i}] says generation {entry.generation}, committed as {generation}"
                 )
-            row, entry_blobs = entry_row(entry, generation)
-            rows.append(row)
-            blobs.extend(entry_blobs)
             counts[entry.kind] += 1
+        rows, blobs = encode_entries(entries, generation)
         return rows, blobs, counts, dumps(note)
 
     def _stored(self, sha: str) -> bool:
