@@ -6,12 +6,9 @@ Layout of a knowledge base directory ``DIR``::
     DIR/kb.lock              held (flock) by the one process that has it open for writing
     DIR/blobs/ab/<sha256>.png
 
-The commit sequence (``KnowledgeBase.commit``) is: write every new blob to a
-temporary file, fsync it, rename it into place, fsync its directory; then
-insert the generation row, the blob rows and the entry rows in one SQLite
-transaction and COMMIT. Until COMMIT returns, no committed row names a new
-blob, so a crash anywhere leaves the last committed generation; the next
-writable open deletes temporary files and blobs that no row names.
+``KnowledgeBase.commit`` runs the crash-safe commit sequence of
+:mod:`lcd.kb.commit`; a writable open removes what an interrupted one left
+(temporary files, blobs that no committed row names).
 """
 
 from __future__ import annotations
@@ -29,10 +26,11 @@ from typing import Any
 import numpy as np
 
 from lcd.kb import schema
-from lcd.kb.blobs import blob_path, fsync_dir, read_blob, scan_blobs, write_blobs
-from lcd.kb.errors import CommitError, GenerationError, KnowledgeBaseError, LockedError
-from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, Blob, dumps, encode_entries, row_entry
-from lcd.kb.types import ENTRY_TYPES, KINDS, PRIOR_SOURCES, Entry
+from lcd.kb.blobs import fsync_dir, read_blob, scan_blobs
+from lcd.kb.commit import FAULT_STEPS, GenerationInfo, commit_generation, no_fault
+from lcd.kb.errors import GenerationError, KnowledgeBaseError, LockedError
+from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, row_entry
+from lcd.kb.types import KINDS, PRIOR_SOURCES, Entry
 
 __all__ = ["BLOBS", "DB_NAME", "FAULT_STEPS", "CleanupReport", "GenerationInfo", "KnowledgeBase"]
 
@@ -40,35 +38,7 @@ DB_NAME = "kb.sqlite"
 LOCK_NAME = "kb.lock"
 BLOBS = "blobs"
 SOURCES = ("reference", *PRIOR_SOURCES, "detected")
-# the steps of a commit, in order, as passed to its ``_fault`` hook ("blob_*" once per new blob)
-FAULT_STEPS = (
-    "blob_temp_written",
-    "blob_written",
-    "blobs_synced",
-    "rows_inserted",
-    "before_commit",
-    "committed",
-)
-
 log = logging.getLogger("lcd.kb")
-
-
-def _no_fault(step: str) -> None:
-    """The default commit hook: does nothing."""
-
-
-@dataclass(frozen=True)
-class GenerationInfo:
-    """What one committed generation added."""
-
-    generation: int
-    policy: str  # name of the policy (or step) that committed it
-    note: dict[str, Any]  # free JSON note
-    counts: dict[str, int]  # entries added, by kind (every kind present, zeros included)
-
-    @property
-    def n_entries(self) -> int:
-        return sum(self.counts.values())
 
 
 @dataclass(frozen=True)
@@ -288,108 +258,17 @@ class KnowledgeBase:
             CommitError: writing failed (e.g. disk full); the knowledge base
                 is still at its previous generation. The cause is chained.
         """
-        fault = _fault or _no_fault
         if self.readonly:
             raise KnowledgeBaseError(f"{self.root}: opened read-only, cannot commit")
-        self._check_next(generation)
-        rows, blobs, counts, note_json = self._prepare(generation, list(entries), policy, note)
-        new = {sha: b for sha, b in blobs.items() if not self._stored(sha)}
-        info = GenerationInfo(generation, policy, json.loads(note_json), counts)
-        try:
-            if new:
-                write_blobs(self.blobs_dir, {sha: b.data for sha, b in new.items()}, fault)
-            fault("blobs_synced")
-            self._insert(info, note_json, rows, new, fault)
-        except BaseException as exc:
-            self._abort(new)
-            if isinstance(exc, (OSError, sqlite3.Error)):
-                raise CommitError(
-                    f"{self.root}: commit of generation {generation} failed ({exc}); the knowledge base "
-                    f"is still at generation {self.latest}"
-                ) from exc
-            raise
-        fault("committed")
-        return info
-
-    def _check_next(self, generation: int) -> None:
-        if not isinstance(generation, int) or isinstance(generation, bool) or generation < 0:
-            raise GenerationError(f"{self.root}: a generation is an int >= 0, got {generation!r}")
-        latest = self.latest
-        if latest is not None and generation == latest:
-            raise GenerationError(f"{self.root}: generation {generation} is already committed")
-        if latest is not None and generation < latest:
-            raise GenerationError(
-                f"{self.root}: generations are committed in increasing order: {generation} after {latest}"
-            )
-
-    def _prepare(
-        self, generation: int, entries: list[Entry], policy: str, note: dict[str, Any] | None
-    ) -> tuple[list[dict[str, Any]], dict[str, Blob], dict[str, int], str]:
-        if not isinstance(policy, str) or not policy:
-            raise ValueError(f"commit policy must be a non-empty str, got {policy!r}")
-        note = {} if note is None else note
-        if not isinstance(note, dict) or json.loads(dumps(note)) != note:
-            raise ValueError(f"commit note must be a JSON-native dict, got {note!r}")
-        counts = dict.fromkeys(KINDS, 0)
-        for i, entry in enumerate(entries):
-            if not isinstance(entry, tuple(ENTRY_TYPES.values())):
-                raise TypeError(f"entries[{i}] is a {type(entry).__name__}, not a knowledge base entry")
-            if entry.entry_id is not None:
-                raise ValueError(
-                    f"entries[{i}] is already committed (entry {entry.entry_id}); entries are immutable"
-                )
-            if entry.generation not in (None, generation):
-                raise ValueError(
-                    f"entries[{i}] says generation {entry.generation}, committed as {generation}"
-                )
-            counts[entry.kind] += 1
-        rows, blobs = encode_entries(entries, generation)
-        return rows, blobs, counts, dumps(note)
-
-    def _stored(self, sha: str) -> bool:
-        """True when a committed row names blob ``sha`` and its file exists (a missing one is rewritten)."""
-        known = self._query("SELECT 1 FROM blobs WHERE sha256 = ?", (sha,))
-        return bool(known) and blob_path(self.blobs_dir, sha).is_file()
-
-    def _insert(
-        self,
-        info: GenerationInfo,
-        note_json: str,
-        rows: list[dict[str, Any]],
-        new: dict[str, Blob],
-        fault: Callable[[str], None],
-    ) -> None:
-        conn = self.conn
-        conn.execute("BEGIN IMMEDIATE")
-        conn.execute(
-            "INSERT INTO generations (generation, policy, note, n_reference, n_prior, n_detected) "
-            "VALUES (?, ?, ?, ?, ?, ?)",
-            (info.generation, info.policy, note_json, *(info.counts[k] for k in KINDS)),
+        return commit_generation(
+            self.conn,
+            self.root,
+            generation,
+            list(entries),
+            policy=policy,
+            note=note,
+            fault=_fault or no_fault,
         )
-        conn.executemany(
-            "INSERT OR IGNORE INTO blobs (sha256, kind, height, width, nbytes, generation) VALUES (?, ?, ?, ?, ?, ?)",
-            [(b.sha256, b.kind, b.height, b.width, len(b.data), info.generation) for b in new.values()],
-        )
-        conn.executemany(
-            f"INSERT INTO entries ({', '.join(COLUMNS)}) VALUES ({', '.join('?' * len(COLUMNS))})",
-            [tuple(row[c] for c in COLUMNS) for row in rows],
-        )
-        fault("rows_inserted")
-        fault("before_commit")
-        conn.execute("COMMIT")
-
-    def _abort(self, new: dict[str, Blob]) -> None:
-        """After a failed commit: roll back, then remove the new blob files that no committed row names."""
-        try:
-            if self.conn.in_transaction:
-                self.conn.execute("ROLLBACK")
-            for sha in new:
-                if not self._query("SELECT 1 FROM blobs WHERE sha256 = ?", (sha,)):
-                    blob_path(self.blobs_dir, sha).unlink(missing_ok=True)
-        except (OSError, sqlite3.Error, KnowledgeBaseError) as exc:  # the next writable open cleans up
-            log.warning(
-                "%s: could not clean up after a failed commit (%s); the next open will", self.root, exc
-            )
 
     def _cleanup(self) -> CleanupReport:
         """Delete temporary files and blob files that no committed row names; log what was removed."""

@@ -1,0 +1,196 @@
+"""The commit sequence: one generation into the knowledge base, all of it or nothing.
+
+Steps, in order (each name is passed to the ``fault`` hook, so tests can
+raise, or kill the process, at any of them):
+
+1. validate the generation number, the entries and the note; encode every
+   distinct array as PNG bytes and name it by their SHA-256 (nothing on disk yet);
+2. write every blob that is not stored yet to a temporary file and fsync it
+   ("blob_temp_written", once per blob);
+3. rename each into place ("blob_written", once per blob), then fsync every
+   blob folder that changed ("blobs_synced");
+4. ``BEGIN IMMEDIATE``; insert the generation row, the new blob rows and the
+   entry rows ("rows_inserted"); ("before_commit"); ``COMMIT`` ("committed").
+
+A blob is durable before any row names it, and every row of the generation
+becomes visible at the one COMMIT, so a crash at any point leaves the
+knowledge base at its previous generation, with at most some temporary
+files and orphan blobs, which the next writable open removes. A failure
+that raises (rather than kills) rolls back and removes those files at once.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sqlite3
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lcd.kb.blobs import blob_path, write_blobs
+from lcd.kb.errors import CommitError, GenerationError
+from lcd.kb.rows import COLUMNS, Blob, dumps, encode_entries
+from lcd.kb.types import ENTRY_TYPES, KINDS, Entry
+
+__all__ = ["FAULT_STEPS", "GenerationInfo", "commit_generation", "no_fault"]
+
+# the steps of a commit, in order, as passed to its fault hook ("blob_*" once per new blob)
+FAULT_STEPS = (
+    "blob_temp_written",
+    "blob_written",
+    "blobs_synced",
+    "rows_inserted",
+    "before_commit",
+    "committed",
+)
+
+log = logging.getLogger("lcd.kb")
+
+
+def no_fault(step: str) -> None:
+    """The default fault hook: does nothing."""
+
+
+@dataclass(frozen=True)
+class GenerationInfo:
+    """What one committed generation added."""
+
+    generation: int
+    policy: str  # name of the policy (or step) that committed it
+    note: dict[str, Any]  # free JSON note
+    counts: dict[str, int]  # entries added, by kind (every kind present, zeros included)
+
+    @property
+    def n_entries(self) -> int:
+        return sum(self.counts.values())
+
+
+def _latest(conn: sqlite3.Connection) -> int | None:
+    return conn.execute("SELECT max(generation) FROM generations").fetchone()[0]
+
+
+def _check_next(root: Path, latest: int | None, generation: Any) -> None:
+    if not isinstance(generation, int) or isinstance(generation, bool) or generation < 0:
+        raise GenerationError(f"{root}: a generation is an int >= 0, got {generation!r}")
+    if latest is not None and generation == latest:
+        raise GenerationError(f"{root}: generation {generation} is already committed")
+    if latest is not None and generation < latest:
+        raise GenerationError(
+            f"{root}: generations are committed in increasing order: {generation} after {latest}"
+        )
+
+
+def _counts(generation: int, entries: list[Entry]) -> dict[str, int]:
+    counts = dict.fromkeys(KINDS, 0)
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, tuple(ENTRY_TYPES.values())):
+            raise TypeError(f"entries[{i}] is a {type(entry).__name__}, not a knowledge base entry")
+        if entry.entry_id is not None:
+            raise ValueError(
+                f"entries[{i}] is already committed (entry {entry.entry_id}); entries are immutable"
+            )
+        if entry.generation not in (None, generation):
+            raise ValueError(f"entries[{i}] says generation {entry.generation}, committed as {generation}")
+        counts[entry.kind] += 1
+    return counts
+
+
+def _note_json(policy: Any, note: Any) -> str:
+    if not isinstance(policy, str) or not policy:
+        raise ValueError(f"commit policy must be a non-empty str, got {policy!r}")
+    note = {} if note is None else note
+    try:
+        ok = isinstance(note, dict) and json.loads(dumps(note)) == note
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"commit note must be a JSON-native dict, got {note!r}")
+    return dumps(note)
+
+
+def _stored(conn: sqlite3.Connection, blobs_dir: Path, sha: str) -> bool:
+    """True when blob ``sha`` has a committed row and its file exists (a missing file is written again)."""
+    known = conn.execute("SELECT 1 FROM blobs WHERE sha256 = ?", (sha,)).fetchone()
+    return known is not None and blob_path(blobs_dir, sha).is_file()
+
+
+def _insert(
+    conn: sqlite3.Connection,
+    info: GenerationInfo,
+    note_json: str,
+    rows: list[dict[str, Any]],
+    new: dict[str, Blob],
+    fault: Callable[[str], None],
+) -> None:
+    conn.execute("BEGIN IMMEDIATE")
+    conn.execute(
+        "INSERT INTO generations (generation, policy, note, n_reference, n_prior, n_detected) VALUES (?, ?, ?, ?, ?, ?)",
+        (info.generation, info.policy, note_json, *(info.counts[k] for k in KINDS)),
+    )
+    conn.executemany(
+        "INSERT OR IGNORE INTO blobs (sha256, kind, height, width, nbytes, generation) VALUES (?, ?, ?, ?, ?, ?)",
+        [(b.sha256, b.kind, b.height, b.width, len(b.data), info.generation) for b in new.values()],
+    )
+    conn.executemany(
+        f"INSERT INTO entries ({', '.join(COLUMNS)}) VALUES ({', '.join('?' * len(COLUMNS))})",
+        [tuple(row[c] for c in COLUMNS) for row in rows],
+    )
+    fault("rows_inserted")
+    fault("before_commit")
+    conn.execute("COMMIT")
+
+
+def _abort(conn: sqlite3.Connection, root: Path, new: dict[str, Blob]) -> None:
+    """Roll back, then remove the new blob files that no committed row names."""
+    try:
+        if conn.in_transaction:
+            conn.execute("ROLLBACK")
+        for sha in new:
+            if conn.execute("SELECT 1 FROM blobs WHERE sha256 = ?", (sha,)).fetchone() is None:
+                blob_path(root / "blobs", sha).unlink(missing_ok=True)
+    except (OSError, sqlite3.Error) as exc:  # the next writable open cleans up
+        log.warning("%s: could not clean up after a failed commit (%s); the next open will", root, exc)
+
+
+def commit_generation(
+    conn: sqlite3.Connection,
+    root: Path,
+    generation: int,
+    entries: list[Entry],
+    *,
+    policy: str,
+    note: dict[str, Any] | None,
+    fault: Callable[[str], None] = no_fault,
+) -> GenerationInfo:
+    """Run the commit sequence for ``entries`` as ``generation`` on the open database ``conn`` of ``root``.
+
+    Raises:
+        GenerationError: ``generation`` is not greater than the latest one.
+        ValueError / TypeError: an entry, the policy or the note is invalid (nothing was written).
+        CommitError: an OSError or SQLite error on the way (e.g. ENOSPC); the
+            store is at its previous generation and the error is the ``__cause__``.
+    """
+    latest = _latest(conn)
+    _check_next(root, latest, generation)
+    note_json = _note_json(policy, note)
+    info = GenerationInfo(generation, policy, json.loads(note_json), _counts(generation, entries))
+    rows, blobs = encode_entries(entries, generation)
+    blobs_dir = root / "blobs"
+    new = {sha: b for sha, b in blobs.items() if not _stored(conn, blobs_dir, sha)}
+    try:
+        if new:
+            write_blobs(blobs_dir, {sha: b.data for sha, b in new.items()}, fault)
+        fault("blobs_synced")
+        _insert(conn, info, note_json, rows, new, fault)
+    except BaseException as exc:
+        _abort(conn, root, new)
+        if isinstance(exc, (OSError, sqlite3.Error)):
+            at = "no generation" if latest is None else f"generation {latest}"
+            raise CommitError(
+                f"{root}: commit of generation {generation} failed ({exc}); the knowledge base is still at {at}"
+            ) from exc
+        raise
+    fault("committed")
+    return info
