@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import sqlite3
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
+from typing import TypeVar
 
 from lcd.kb import schema
 from lcd.kb.blobs import blob_path, decode_blob, scan_blobs, sha256_file
@@ -14,6 +17,8 @@ from lcd.kb.store import BLOBS, DB_NAME, KnowledgeBase
 from lcd.kb.types import KINDS
 
 __all__ = ["VerifyReport", "info", "verify"]
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -66,8 +71,23 @@ _SECTIONS = {
 }
 
 
-def _database_problems(conn: sqlite3.Connection) -> list[str]:
-    out = [f"integrity_check: {r}" for (r,) in conn.execute("PRAGMA integrity_check").fetchall() if r != "ok"]
+def _integrity(conn: sqlite3.Connection) -> list[str]:
+    return [
+        f"integrity_check: {r}" for (r,) in conn.execute("PRAGMA integrity_check").fetchall() if r != "ok"
+    ]
+
+
+def _blob_rows(conn: sqlite3.Connection) -> list[tuple[str, str, int, int, int]]:
+    return conn.execute("SELECT sha256, kind, height, width, nbytes FROM blobs ORDER BY sha256").fetchall()
+
+
+def _count(conn: sqlite3.Connection, table: str) -> int:
+    return int(conn.execute(f"SELECT count(*) FROM {table}").fetchone()[0])
+
+
+def _row_problems(conn: sqlite3.Connection) -> list[str]:
+    """Foreign keys, blob columns without a blob row, blob rows without an entry, generation counts."""
+    out = []
     for table, rowid, parent, _ in conn.execute("PRAGMA foreign_key_check").fetchall():
         out.append(f"{table} row {rowid} names a missing {parent} row")
     for column in BLOB_COLUMNS:
@@ -139,34 +159,41 @@ def verify(root: str | Path, decode: bool = False) -> VerifyReport:
     if not db_path.is_file():
         raise KnowledgeBaseError(f"{root}: not a knowledge base ({db_path} is missing)")
     conn = schema.connect(db_path, readonly=True)
+    database: list[str] = []
+
+    def guarded(label: str, query: Callable[[], T], default: T) -> T:
+        try:
+            return query()
+        except sqlite3.DatabaseError as exc:  # a damaged database is a finding, not a crash
+            database.append(f"{db_path}: {label} failed ({exc})")
+            return default
+
     try:
         schema.check_schema(conn, db_path)
-        try:
-            database = _database_problems(conn)
-            blobs = conn.execute(
-                "SELECT sha256, kind, height, width, nbytes FROM blobs ORDER BY sha256"
-            ).fetchall()
-            n_gen = conn.execute("SELECT count(*) FROM generations").fetchone()[0]
-            n_entries = conn.execute("SELECT count(*) FROM entries").fetchone()[0]
-        except sqlite3.DatabaseError as exc:
-            raise KnowledgeBaseError(f"{db_path}: damaged beyond checking ({exc})") from None
+        database.extend(guarded("integrity_check", partial(_integrity, conn), []))
+        database.extend(guarded("row checks", partial(_row_problems, conn), []))
+        blobs = guarded("reading the blob rows", partial(_blob_rows, conn), None)
+        n_gen = guarded("counting generations", partial(_count, conn, "generations"), 0)
+        n_entries = guarded("counting entries", partial(_count, conn, "entries"), 0)
         missing, corrupted = [], []
-        for sha, kind, h, w, nbytes in blobs:
+        for sha, kind, h, w, nbytes in blobs or []:
             problem = _check_blob(blobs_dir, sha, kind, (h, w), nbytes, decode)
-            path = blob_path(blobs_dir, sha)
-            if problem == "missing":
-                missing.append(f"{path} (named by {_named_by(conn, sha)})")
-            elif problem:
-                corrupted.append(f"{path}: {problem} (named by {_named_by(conn, sha)})")
-        if blobs_dir.is_dir():
+            if problem:
+                named = guarded("finding the rows that name a blob", partial(_named_by, conn, sha), "?")
+                line = f"{blob_path(blobs_dir, sha)}{'' if problem == 'missing' else ': ' + problem} (named by {named})"
+                (missing if problem == "missing" else corrupted).append(line)
+        if not blobs_dir.is_dir():
+            orphans, temp, unexpected = (), (), (f"{blobs_dir}: the blobs folder is missing",)
+        elif blobs is None:  # without the blob rows every file would look orphaned
+            orphans, temp, unexpected = (), (), ()
+        else:
             scan = scan_blobs(blobs_dir, {b[0] for b in blobs})
             orphans, temp, unexpected = (
                 tuple(map(str, x)) for x in (scan.orphans, scan.temp_files, scan.unexpected)
             )
-        else:
-            orphans, temp, unexpected = (), (), (f"{blobs_dir}: the blobs folder is missing",)
     finally:
         conn.close()
+    blobs = blobs or []
     return VerifyReport(
         str(root), n_gen, n_entries, len(blobs), tuple(database), tuple(missing), tuple(corrupted),
         orphans, temp, unexpected,

@@ -409,6 +409,21 @@ def test_verify_and_reads_name_a_deleted_and_a_corrupted_blob(kb_dir, capsys):
     assert verify(kb_dir).missing == () and len(verify(kb_dir).corrupted) == 1
 
 
+def test_verify_reports_a_damaged_database_page(kb_dir, capsys):
+    from agents.cli import main
+
+    conn = sqlite3.connect(kb_dir / "kb.sqlite")
+    page_size = conn.execute("PRAGMA page_size").fetchone()[0]
+    (root_page,) = conn.execute("SELECT rootpage FROM sqlite_master WHERE name = 'entries'").fetchone()
+    conn.close()
+    with open(kb_dir / "kb.sqlite", "r+b") as fh:
+        fh.seek((root_page - 1) * page_size + 8)
+        fh.write(b"\xff" * 32)
+    report = verify(kb_dir)
+    assert not report.ok and any("integrity_check" in p and "malformed" in p for p in report.database)
+    assert main(["kb", "verify", str(kb_dir)]) == 1 and "database problems" in capsys.readouterr().out
+
+
 def test_undecodable_pngs_are_named():
     path = Path("/kb/blobs/ab/x.png")
     good = encode_blob(np.ones((3, 4), bool), "mask")
