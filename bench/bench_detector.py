@@ -32,6 +32,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from lcd.detect.batching import images_to_tensor, masks_to_tensor
+from lcd.detect.cache import FeatureCache
 from lcd.detect.config import DetectorConfig, detector_config
 from lcd.detect.losses import change_loss
 from lcd.detect.toy import toy_pairs, toy_sampler
@@ -124,6 +125,46 @@ def retrain_comparison(args: argparse.Namespace) -> dict[str, float]:
     return out
 
 
+def interleaved_step_times(cfg: DetectorConfig, device: str, steps: int) -> tuple[float, float]:
+    """Median seconds of one cached and one naive retraining step, timed alternately.
+
+    Alternating single steps makes the ratio robust to other load on a shared
+    machine (a burst slows both paths, not one).
+    """
+    model = build_detector(cfg, 0, device).freeze_encoder().train()
+    dev = next(model.parameters()).device
+    pairs = toy_pairs(child_rng(0, "bench", "interleave"), 4 * cfg.batch_size, cfg.height,
+                      cfg.width)
+    cache = FeatureCache.build(model, pairs, cfg.batch_size, cfg.cache_dtype)
+    change, valid = masks_to_tensor(pairs.change, dev), masks_to_tensor(pairs.valid, dev)
+    opt = torch.optim.Adam(model.decoder.parameters(), lr=cfg.lr)
+    rng = child_rng(0, "bench", "interleave", "idx")
+    size = (cfg.height, cfg.width)
+
+    def step(use_cache: bool) -> float:
+        idx = rng.choice(len(pairs), cfg.batch_size, replace=False)
+        t = time.perf_counter()
+        if use_cache:
+            feats = cache.gather(idx)
+        else:
+            with torch.no_grad():
+                feats = model.encode(images_to_tensor(pairs.ref[idx], dev),
+                                     images_to_tensor(pairs.live[idx], dev))
+        ti = torch.as_tensor(idx)
+        loss = change_loss(cfg, model.decode(feats, size), change[ti], valid[ti])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        return time.perf_counter() - t
+
+    step(True), step(False)
+    cached, naive = [], []
+    for _ in range(steps):
+        cached.append(step(True))
+        naive.append(step(False))
+    return statistics.median(cached), statistics.median(naive)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
@@ -136,7 +177,8 @@ def main() -> None:
     ap.add_argument("--retrain-pairs", type=int, default=128, help="fixed retraining pair set")
     ap.add_argument("--test-pairs", type=int, default=128, help="held-out toy pairs for F")
     ap.add_argument("--train-steps", type=int, default=5, help="timed steps for FLOP rate")
-    ap.add_argument("--skip-retrain", action="store_true")
+    ap.add_argument("--interleaved-steps", type=int, default=15, help="alternating step pairs")
+    ap.add_argument("--skip-retrain", action="store_true", help="skip the full retraining runs")
     ap.add_argument("--progress", action="store_true", help="tqdm bars")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -160,6 +202,10 @@ def main() -> None:
     rate = flops / sec / 1e9
     print(f"\nquick gen-1 training step (batch {cfg.batch_size}): {flops / 1e9:.2f} GFLOP, "
           f"{sec * 1000:.0f} ms -> {rate:.1f} GFLOP/s = {100 * rate / peak:.1f} % of matmul rate")
+
+    c, n = interleaved_step_times(cfg, args.device, args.interleaved_steps)
+    print(f"\nquick retraining step, interleaved medians of {args.interleaved_steps}: cached "
+          f"{c * 1000:.0f} ms, naive {n * 1000:.0f} ms -> {n / c:.1f}x")
 
     if not args.skip_retrain:
         r = retrain_comparison(args)
