@@ -20,8 +20,9 @@ def test_cache_matches_encoder_and_its_size(trained_tiny: CSCDNet, tiny_cfg: Det
     idx = np.array([3, 0, 3])
     dev = torch.device("cpu")
     with torch.no_grad():
-        want = trained_tiny.encode(images_to_tensor(pairs.ref[idx], dev),
-                                   images_to_tensor(pairs.live[idx], dev))
+        want = trained_tiny.encode(
+            images_to_tensor(pairs.ref[idx], dev), images_to_tensor(pairs.live[idx], dev)
+        )
     for got, exp in zip(cache.gather(idx), want, strict=True):
         torch.testing.assert_close(got, exp, rtol=1e-5, atol=1e-5)
 

@@ -36,9 +36,14 @@ def test_hash_is_stable_and_sensitive() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value", "match"),
-    [("height", 16, "at least 32"), ("loss", "l2", "unknown loss"),
-     ("decoder_widths", (4, 4), "decoder_widths"), ("batch_size", 0, "batch_size"),
-     ("focal_alpha", 2.0, "focal_alpha"), ("cache_dtype", "int8", "cache_dtype")],
+    [
+        ("height", 16, "at least 32"),
+        ("loss", "l2", "unknown loss"),
+        ("decoder_widths", (4, 4), "decoder_widths"),
+        ("batch_size", 0, "batch_size"),
+        ("focal_alpha", 2.0, "focal_alpha"),
+        ("cache_dtype", "int8", "cache_dtype"),
+    ],
 )
 def test_bad_values_raise(field: str, value: object, match: str) -> None:
     with pytest.raises(ValueError, match=match):

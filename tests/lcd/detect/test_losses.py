@@ -34,8 +34,9 @@ def test_all_negative_is_finite_and_prefers_no_change(loss_fn) -> None:
 
 @pytest.mark.parametrize("loss_fn", LOSSES)
 def test_no_valid_pixels_gives_zero(loss_fn) -> None:
-    out = loss_fn(torch.randn(1, 1, 4, 4), torch.ones(1, 4, 4, dtype=torch.bool),
-                  torch.zeros(1, 4, 4, dtype=torch.bool))
+    out = loss_fn(
+        torch.randn(1, 1, 4, 4), torch.ones(1, 4, 4, dtype=torch.bool), torch.zeros(1, 4, 4, dtype=torch.bool)
+    )
     assert float(out) == 0.0
 
 

@@ -45,9 +45,7 @@ def test_tiny_preset_learns_toy_rectangles(trained_tiny: CSCDNet, toy_test_pairs
     assert f > max(0.25, 2.5 * chance), (f, chance)
 
 
-def test_retrain_freezes_encoder_and_changes_decoder(
-    trained_tiny: CSCDNet, tiny_cfg: DetectorConfig
-) -> None:
+def test_retrain_freezes_encoder_and_changes_decoder(trained_tiny: CSCDNet, tiny_cfg: DetectorConfig) -> None:
     pairs = toy_pairs(child_rng(2, "retrain"), 16, tiny_cfg.height, tiny_cfg.width)
     cfg = dataclasses.replace(tiny_cfg, retrain_iterations=5)
     before = {k: v.clone() for k, v in trained_tiny.state_dict().items()}
@@ -71,8 +69,7 @@ def test_cached_and_naive_retraining_agree(
     exact = dataclasses.replace(tiny_cfg, cache_dtype="float32", retrain_iterations=5)
     a = retrain_decoder(trained_tiny, exact, pairs, seed=1, use_cache=True, progress=False)
     b = retrain_decoder(trained_tiny, exact, pairs, seed=1, use_cache=False, progress=False)
-    for (k, va), vb in zip(a.decoder.state_dict().items(), b.decoder.state_dict().values(),
-                           strict=True):
+    for (k, va), vb in zip(a.decoder.state_dict().items(), b.decoder.state_dict().values(), strict=True):
         torch.testing.assert_close(va, vb, rtol=1e-4, atol=1e-5, msg=k)
 
 
