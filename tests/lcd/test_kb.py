@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import lcd.kb.blobs as blobs_mod
 from lcd.kb import (
@@ -441,6 +443,20 @@ def test_undecodable_pngs_are_named():
     ok, buf = cv2.imencode(".png", np.full((2, 2), 7, np.uint8))
     with pytest.raises(BlobError, match="holds only 0 and 255"):
         decode_blob(buf.tobytes(), "mask", path)
+
+
+@settings(max_examples=25, deadline=None)
+@given(h=st.integers(1, 40), w=st.integers(1, 40), seed=st.integers(0, 2**32 - 1))
+def test_blob_encoding_round_trips_exactly(h, w, seed):
+    rng = np.random.default_rng(seed)
+    rgb, mask = _rgb(rng, h, w), rng.random((h, w)) < 0.5
+    path = Path("x.png")
+    assert decode_blob(encode_blob(rgb, "rgb"), "rgb", path).tobytes() == rgb.tobytes()
+    back = decode_blob(encode_blob(mask, "mask"), "mask", path)
+    assert back.dtype == np.bool_ and np.array_equal(back, mask)
+    assert encode_blob(rgb.copy(), "rgb") == encode_blob(
+        rgb, "rgb"
+    )  # deterministic: equal arrays, equal names
 
 
 def test_a_newer_schema_version_is_refused_naming_file_and_versions(kb_dir, capsys):
