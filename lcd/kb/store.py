@@ -204,14 +204,12 @@ class KnowledgeBase:
             KnowledgeBaseError: a row is malformed (the message names it).
         """
         where, params = self._where(generation, kind, source)
-        cursor = self.conn.execute(
-            f"SELECT id, {', '.join(COLUMNS)} FROM entries WHERE {where} ORDER BY id", params
-        )
-        names = [d[0] for d in cursor.description]
+        names = ["id", *COLUMNS]
+        rows = self._query(f"SELECT {', '.join(names)} FROM entries WHERE {where} ORDER BY id", params)
         shapes = {
             sha: (k, (h, w)) for sha, k, h, w in self._query("SELECT sha256, kind, height, width FROM blobs")
         }
-        return [self._entry(dict(zip(names, row)), shapes) for row in cursor.fetchall()]
+        return [self._entry(dict(zip(names, row)), shapes) for row in rows]
 
     def _entry(self, row: dict[str, Any], shapes: dict[str, tuple[str, tuple[int, int]]]) -> Entry:
         owner = f"entry {row['id']} (generation {row['generation']}, {row['kind']})"
