@@ -1,0 +1,34 @@
+"""The lifelong loop: generation 1 from generic priors, then one generation per drive.
+
+``LifelongRun`` owns a run directory (knowledge base, checkpoints, metrics);
+an admission policy (``paper_policy`` is the paper's) decides which
+candidates of each drive become training priors.
+"""
+
+from lcd.lifelong.config import LifelongConfig, lifelong_config
+from lcd.lifelong.observe import Observation
+from lcd.lifelong.policy import (
+    Admission,
+    AdmissionPolicy,
+    PolicyContext,
+    admit_none,
+    oracle_policy,
+    paper_policy,
+    paper_policy_without_filter,
+)
+from lcd.lifelong.run import GenerationResult, LifelongRun
+
+__all__ = [
+    "Admission",
+    "AdmissionPolicy",
+    "GenerationResult",
+    "LifelongConfig",
+    "LifelongRun",
+    "Observation",
+    "PolicyContext",
+    "admit_none",
+    "lifelong_config",
+    "oracle_policy",
+    "paper_policy",
+    "paper_policy_without_filter",
+]

@@ -1,0 +1,55 @@
+"""Configuration of a lifelong run: one frozen dataclass, per-preset defaults."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+from lcd.sim.config import PRESETS
+
+
+@dataclass(frozen=True)
+class LifelongConfig:
+    """What a lifelong run does between drives (the detector and filter have their own configs)."""
+
+    preset: str = "quick"  # detector and filter preset ("tiny", "quick", "paper")
+    align: str = "homography"  # lcd.align method for live-to-reference registration
+    threshold: float = 0.5  # change probability above which a pixel is change
+    min_area: int = 1  # pixels: smallest candidate kept (the paper keeps every component)
+    max_candidates_per_frame: int = 16  # the most confident components kept per frame
+    bank_per_category: int = 12  # generic priors rendered per category (9 categories)
+    bank_size: int = 64  # pixels: rendered size of a generic prior
+    pseudo_pairs: bool = True  # train on the admitted detections in their own frames
+    synthetic_pairs: int = 192  # synthetic retraining pairs per generation (references + priors)
+    detected_share: float = 0.5  # share of pasted objects drawn from detected priors when both exist
+    filter_threshold: float = 0.5  # generic priors scoring below this are filtered out
+    filter_min_positives: int = 4  # fewer admitted detections than this: the filter is not trained
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError(f"unknown preset {self.preset!r}; valid presets: {', '.join(PRESETS)}")
+        if not 0.0 < self.threshold < 1.0:
+            raise ValueError(f"threshold must be in (0, 1), got {self.threshold}")
+        if self.min_area < 1 or self.max_candidates_per_frame < 1:
+            raise ValueError("min_area and max_candidates_per_frame must be >= 1")
+        if self.synthetic_pairs < 0 or self.bank_per_category < 1:
+            raise ValueError("synthetic_pairs must be >= 0 and bank_per_category >= 1")
+        if not 0.0 <= self.detected_share <= 1.0 or not 0.0 <= self.filter_threshold <= 1.0:
+            raise ValueError("detected_share and filter_threshold must be in [0, 1]")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+_PRESETS = {
+    "tiny": LifelongConfig(preset="tiny", bank_per_category=4, bank_size=32, synthetic_pairs=32),
+    "quick": LifelongConfig(preset="quick"),
+    "paper": LifelongConfig(preset="paper", bank_per_category=40, bank_size=128, synthetic_pairs=512),
+}
+
+
+def lifelong_config(preset: str = "quick", **overrides: Any) -> LifelongConfig:
+    """The lifelong config of ``preset`` with field overrides."""
+    if preset not in _PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
+    return replace(_PRESETS[preset], **overrides) if overrides else _PRESETS[preset]

@@ -1,0 +1,74 @@
+"""Admission policies: which candidate priors of a drive join the knowledge base.
+
+A policy is a plain callable ``policy(observation, context) -> Admission``. It
+sees the candidates and their features, never the ground truth; an oracle is
+built explicitly from the truth (:func:`oracle_policy`) for analysis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from lcd.candidates import CandidateTruth
+from lcd.lifelong.observe import Observation
+
+
+@dataclass(frozen=True)
+class PolicyContext:
+    """What a policy may know about the run besides the candidates."""
+
+    generation: int  # the generation this admission will create
+    round_name: str  # the drive the candidates come from
+    kb_counts: dict[str, int]  # entries by kind in the knowledge base so far
+    last_validation_f: float  # validation F-score (fraction) of the current detector
+    generic_filter_scores: (
+        np.ndarray
+    )  # (N,) latest filter scores of the generic bank (empty if never filtered)
+
+
+@dataclass(frozen=True)
+class Admission:
+    """A policy's decision: one bit per candidate (in ``Observation.candidates`` order) and the filter bit."""
+
+    admit: np.ndarray  # (N,) bool
+    filter_generic: bool
+    policy: str  # name recorded with every admitted entry
+
+    def __post_init__(self) -> None:
+        if self.admit.ndim != 1 or self.admit.dtype != np.bool_:
+            raise ValueError(
+                f"Admission.admit must be a 1-D bool array, got {self.admit.shape} {self.admit.dtype}"
+            )
+
+
+AdmissionPolicy = Callable[[Observation, PolicyContext], Admission]
+
+
+def paper_policy(obs: Observation, ctx: PolicyContext) -> Admission:
+    """The paper's fixed policy: admit every detection and filter the generic bank."""
+    return Admission(np.ones(len(obs.candidates), bool), True, "paper")
+
+
+def paper_policy_without_filter(obs: Observation, ctx: PolicyContext) -> Admission:
+    """The paper's ablation: admit every detection, keep the whole generic bank."""
+    return Admission(np.ones(len(obs.candidates), bool), False, "paper-no-filter")
+
+
+def admit_none(obs: Observation, ctx: PolicyContext) -> Admission:
+    """Admit nothing (retrain on the generic bank only)."""
+    return Admission(np.zeros(len(obs.candidates), bool), False, "none")
+
+
+def oracle_policy(
+    truth_of: Callable[[Observation], list[CandidateTruth]], filter_generic: bool = True
+) -> AdmissionPolicy:
+    """A policy that admits exactly the candidates the ground truth calls real (analysis only)."""
+
+    def policy(obs: Observation, ctx: PolicyContext) -> Admission:
+        truths = truth_of(obs)
+        return Admission(np.array([t.is_real for t in truths], bool), filter_generic, "oracle")
+
+    return policy

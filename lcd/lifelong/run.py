@@ -1,0 +1,389 @@
+"""A lifelong run: generation 1, then one generation per drive, persistent and resumable.
+
+Run directory::
+
+    RUN/run.json            what the run is (dataset, seed, configs); checked on resume
+    RUN/kb/                 the knowledge base (lcd.kb): generation g = what detector g trained on
+    RUN/checkpoints/gen_NNN.pt   detector of generation NNN
+    RUN/filters/gen_NNN/    object prior filter fitted at generation NNN (when the policy filtered)
+    RUN/metrics.jsonl       one line per generation
+
+Order inside a generation: observe the drive, ask the policy, fit the filter
+(if asked), commit detections and the bank's verdict as one knowledge-base
+generation, retrain the decoder from the knowledge base alone, save the
+checkpoint, evaluate, append the metrics line. A run killed anywhere resumes
+from its last committed generation; what a crash lost is recomputed from the
+knowledge base with the same seeds, so the results equal an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lcd.candidates import CandidateTruth, to_prior
+from lcd.data.types import Dataset
+from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
+from lcd.detect.config import config_hash, detector_config
+from lcd.detect.cscd import CSCDNet
+from lcd.detect.train import predict, retrain_decoder
+from lcd.evaluate import AlignedRound, align_round, score_probabilities
+from lcd.generic import GENERIC_SYNTH, generic_detector
+from lcd.kb import DetectedEntry, KnowledgeBase, PriorEntry, ReferenceEntry
+from lcd.lifelong.config import LifelongConfig
+from lcd.lifelong.observe import Observation, observe, truth
+from lcd.lifelong.policy import Admission, AdmissionPolicy, PolicyContext
+from lcd.lifelong.training import generic_priors, retraining_set
+from lcd.metrics import Scores
+from lcd.priors import PriorFilter, filter_config, generic_bank
+from lcd.seeding import child_rng, child_seed
+
+RUN_FORMAT = "lcd-lifelong-run"
+
+
+@dataclass(frozen=True)
+class GenerationResult:
+    """What one generation did and how well its detector scores (fractions in [0, 1])."""
+
+    generation: int
+    round_name: str | None  # the drive it learnt from (None for generation 1)
+    policy: str
+    validation: Scores
+    test: Scores | None
+    candidates: int
+    admitted: int
+    admitted_real: float | None  # fraction of admitted candidates that overlap real change (analysis only)
+    dropped: int  # components cut by max_candidates_per_frame
+    filtered: bool
+    generic_kept: int
+    kb_counts: dict[str, int]
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["validation"] = asdict(self.validation)
+        d["test"] = None if self.test is None else asdict(self.test)
+        return d
+
+
+class LifelongRun:
+    """The paper's loop over one dataset, with a pluggable admission policy.
+
+    Args:
+        run_dir: the run directory (created, or resumed when it holds this run).
+        dataset: reference, validation and test rounds plus the live rounds to learn from.
+        cfg: the lifelong config (its preset picks the detector and filter configs).
+        seed: decides everything random (training, filter, synthesis).
+        cache_dir: generation-1 detector cache (None: train every time).
+        evaluate_test: also score the test round every generation (for experiments;
+            an environment must not use it for rewards).
+        progress: progress bars.
+    """
+
+    def __init__(
+        self,
+        run_dir: str | os.PathLike[str],
+        dataset: Dataset,
+        cfg: LifelongConfig,
+        seed: int,
+        cache_dir: str | os.PathLike[str] | None = None,
+        evaluate_test: bool = True,
+        progress: bool = False,
+    ) -> None:
+        self.root = Path(run_dir)
+        self.dataset, self.cfg, self.seed = dataset, cfg, seed
+        self.cache_dir, self.evaluate_test, self.progress = cache_dir, evaluate_test, progress
+        self.det_cfg = detector_config(cfg.preset)
+        self.filter_cfg = filter_config(cfg.preset)
+        self.synth = GENERIC_SYNTH
+        (self.root / "checkpoints").mkdir(parents=True, exist_ok=True)
+        self._check_run_file()
+        self.kb = KnowledgeBase(self.root / "kb", create=True)
+        self._aligned: dict[str, AlignedRound] = {}
+        self._references = np.stack([f.rgb for f in dataset.reference.frames])
+        self.bank = generic_bank(cfg.bank_per_category, seed, size=cfg.bank_size)
+        self.results: list[GenerationResult] = []
+        self.model: CSCDNet
+        self.filter: PriorFilter | None = None
+        self._resume()
+
+    # -- run identity, resume -------------------------------------------------------------
+    def _identity(self) -> dict[str, Any]:
+        return {
+            "format": RUN_FORMAT,
+            "dataset": self.dataset.name,
+            "workspace": self.dataset.workspace,
+            "seed": self.seed,
+            "lifelong": self.cfg.to_dict(),
+            "detector": config_hash(self.det_cfg),
+        }
+
+    def _check_run_file(self) -> None:
+        path = self.root / "run.json"
+        ident = self._identity()
+        if path.exists():
+            stored = json.loads(path.read_text())
+            if stored != ident:
+                diff = sorted(k for k in ident if stored.get(k) != ident[k])
+                raise ValueError(f"{self.root} holds another run (differs in {diff}); use a new directory")
+        else:
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(ident, indent=1))
+            os.replace(tmp, path)
+
+    def _checkpoint(self, g: int) -> Path:
+        return self.root / "checkpoints" / f"gen_{g:03d}.pt"
+
+    def _filter_dir(self, g: int) -> Path:
+        return self.root / "filters" / f"gen_{g:03d}"
+
+    def _resume(self) -> None:
+        latest = self.kb.latest
+        if latest is None:
+            self._generation1()
+            return
+        self.results = [r for r in self._read_metrics() if r.generation <= latest]
+        path = self._checkpoint(latest)
+        if path.exists():
+            self.model, _, _ = load_checkpoint(path, expected_config=self.det_cfg)
+        else:  # the crash came between the commit and the checkpoint: recompute from the knowledge base
+            self.model = self._train(latest)
+            save_checkpoint(path, self.model, self.det_cfg, {"generation": latest})
+        self.filter = self._load_or_fit_filter(latest)
+        if not self.results or self.results[-1].generation < latest:
+            info = self.kb.generations()[-1]
+            self._finish(latest, info.note.get("round"), info.policy, info.note)
+
+    def _read_metrics(self) -> list[GenerationResult]:
+        path = self.root / "metrics.jsonl"
+        if not path.exists():
+            return []
+        out = []
+        for line in path.read_text().splitlines():
+            if line.strip():
+                d = json.loads(line)
+                d["validation"] = Scores(**d["validation"])
+                d["test"] = None if d["test"] is None else Scores(**d["test"])
+                out.append(GenerationResult(**d))
+        return out
+
+    def _write_metrics(self) -> None:
+        path = self.root / "metrics.jsonl"
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "w") as fh:
+            for r in self.results:
+                fh.write(json.dumps(r.to_json()) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    # -- generations ----------------------------------------------------------------------
+    @property
+    def generation(self) -> int:
+        """The latest committed generation (1 after generation 1)."""
+        return int(self.kb.latest or 0)
+
+    @property
+    def rounds_done(self) -> list[str]:
+        """The drives learnt from so far, in order."""
+        return [g.note["round"] for g in self.kb.generations() if g.note.get("round")]
+
+    def _generation1(self) -> None:
+        entries: list[Any] = [
+            ReferenceEntry.from_frame(f, self.dataset.reference.name) for f in self.dataset.reference.frames
+        ]
+        entries += [PriorEntry.from_prior(p) for p in self.bank]
+        self.kb.commit(1, entries, policy="init", note={"round": None})
+        self.model = self._train(1)
+        save_checkpoint(self._checkpoint(1), self.model, self.det_cfg, {"generation": 1})
+        self._finish(1, None, "init", {})
+
+    def _train(self, g: int) -> CSCDNet:
+        """Detector ``g`` from the knowledge base at ``g`` (and detector ``g - 1``)."""
+        if g == 1:
+            model, _ = generic_detector(self._references, self.bank, self.det_cfg, self.seed, self.synth,
+                                        self.cache_dir, self.progress)  # fmt: skip
+            return model
+        previous, _, _ = load_checkpoint(self._checkpoint(g - 1), expected_config=self.det_cfg)
+        pairs = retraining_set(self.kb, g, self.cfg, self.synth, child_rng(self.seed, "retrain-set", g))
+        return retrain_decoder(
+            previous, self.det_cfg, pairs, child_seed(self.seed, "retrain", g), progress=self.progress
+        )
+
+    def aligned(self, round_name: str) -> AlignedRound:
+        """A dataset round aligned to the reference frames (computed once)."""
+        if round_name not in self._aligned:
+            rounds = self.dataset.rounds()
+            if round_name not in rounds:
+                raise ValueError(
+                    f"dataset {self.dataset.name} has no round {round_name!r}; rounds: {', '.join(rounds)}"
+                )
+            self._aligned[round_name] = align_round(
+                self.dataset.reference, rounds[round_name], self.cfg.align
+            )
+        return self._aligned[round_name]
+
+    def observe(self, round_name: str) -> Observation:
+        """The current detector's candidates on drive ``round_name``."""
+        scorer = None if self.filter is None else self.filter.score
+        return observe(self.model, self.aligned(round_name), self.cfg, scorer)
+
+    def truth(self, obs: Observation) -> list[CandidateTruth]:
+        """Ground-truth overlap of an observation's candidates (analysis and oracles only)."""
+        return truth(obs, self.aligned(obs.round_name))
+
+    def context(self, round_name: str) -> PolicyContext:
+        _, scores = generic_priors(self.kb, self.generation)
+        counts = {k: self.kb.count(kind=k) for k in ("reference", "prior", "detected")}
+        last = self.results[-1].validation.f_score if self.results else 0.0
+        return PolicyContext(self.generation + 1, round_name, counts, last, scores)
+
+    def step(self, round_name: str, policy: AdmissionPolicy) -> GenerationResult:
+        """Observe drive ``round_name``, let ``policy`` admit, and run the next generation."""
+        obs = self.observe(round_name)
+        return self.apply(obs, policy(obs, self.context(round_name)))
+
+    def run(self, policy: AdmissionPolicy, rounds: list[str] | None = None) -> list[GenerationResult]:
+        """Learn from ``rounds`` (default: the retrain round, then the extra rounds), skipping those done."""
+        rounds = (
+            rounds
+            if rounds is not None
+            else [self.dataset.retrain.name, *(r.name for r in self.dataset.extra)]
+        )
+        done = self.rounds_done
+        if rounds[: len(done)] != done:
+            raise ValueError(
+                f"{self.root} learnt from {done}, which does not start the requested rounds {rounds}"
+            )
+        for name in rounds[len(done) :]:
+            self.step(name, policy)
+        return self.results
+
+    def apply(self, obs: Observation, admission: Admission) -> GenerationResult:
+        """Commit ``admission`` of ``obs`` as the next generation, retrain, evaluate."""
+        if admission.admit.shape != (len(obs),):
+            raise ValueError(f"admission has {admission.admit.shape[0]} bits for {len(obs)} candidates")
+        g = self.generation + 1
+        detected = self._detected_entries(obs, admission)
+        priors: list[PriorEntry] = []
+        if admission.filter_generic:
+            positives = [
+                e.to_prior() for e in self.kb.entries(kind="detected") if isinstance(e, DetectedEntry)
+            ]
+            positives += [e.to_prior() for e in detected]
+            self.filter = self._fit_filter(g, positives)
+            if self.filter is not None:
+                scores = self.filter.score(self.bank)
+                thr = self.cfg.filter_threshold
+                priors = [PriorEntry.from_prior(replace(p, filter_score=float(sc)), kept=bool(sc >= thr))
+                          for p, sc in zip(self.bank, scores)]  # fmt: skip
+        real = None
+        if admission.admit.any() and self.aligned(obs.round_name).labelled:
+            t = self.truth(obs)
+            real = float(np.mean([t[j].is_real for j in np.flatnonzero(admission.admit)]))
+        note = {
+            "round": obs.round_name,
+            "candidates": len(obs),
+            "dropped": obs.dropped,
+            "admitted_real": real,
+        }
+        self.kb.commit(g, [*detected, *priors], policy=admission.policy, note=note)
+        self.model = self._train(g)
+        save_checkpoint(self._checkpoint(g), self.model, self.det_cfg, {"generation": g})
+        return self._finish(g, obs.round_name, admission.policy, note)
+
+    def _detected_entries(self, obs: Observation, admission: Admission) -> list[DetectedEntry]:
+        out = []
+        live_round = self.dataset.rounds()[obs.round_name]
+        labels: dict[int, np.ndarray] = {}
+        for j in np.flatnonzero(admission.admit):
+            c = obs.candidates[j]
+            i = int(obs.frame_of[j])
+            labels.setdefault(i, np.zeros(obs.valid.shape[1:], bool))
+            labels[i] |= c.full_mask()
+        for j in np.flatnonzero(admission.admit):
+            c = obs.candidates[j]
+            i = int(obs.frame_of[j])
+            h = obs.homographies[i]
+            ref_index = live_round.frames[i].reference_index
+            meta = {"reference_frame": int(ref_index if ref_index is not None else i),
+                    "homography": None if h is None else h.tolist()}  # fmt: skip
+            prior = to_prior(c, obs.live[i])
+            prior = replace(prior, meta={**prior.meta, **meta})
+            out.append(
+                DetectedEntry.from_prior(
+                    prior,
+                    frame_rgb=obs.live[i],
+                    frame_mask=labels[i],
+                    round=obs.round_name,
+                    frame_id=i,
+                    confidence=c.confidence,
+                    policy=admission.policy,
+                    bbox=c.bbox,
+                    features={k: float(v) for k, v in c.feature_dict().items()},
+                )
+            )
+        return out
+
+    # -- the object prior filter -------------------------------------------------------------
+    def _fit_filter(self, g: int, positives: list[Any]) -> PriorFilter | None:
+        if len(positives) < self.cfg.filter_min_positives:
+            return self.filter  # too few detections to learn from: keep the previous filter (if any)
+        flt = PriorFilter(self.filter_cfg)
+        flt.fit(positives, backgrounds=list(self._references), rng=child_rng(self.seed, "filter", g))
+        flt.save(self._filter_dir(g))
+        return flt
+
+    def _load_or_fit_filter(self, latest: int) -> PriorFilter | None:
+        for g in range(latest, 1, -1):
+            if self._filter_dir(g).exists():
+                return PriorFilter.load(self._filter_dir(g))
+            gen = next(x for x in self.kb.generations() if x.generation == g)
+            if gen.counts.get("prior", 0):  # it filtered, but the crash lost the saved filter: refit
+                positives = [
+                    e.to_prior() for e in self.kb.entries(g, kind="detected") if isinstance(e, DetectedEntry)
+                ]
+                return self._fit_filter(g, positives)
+        return None
+
+    # -- evaluation and metrics ----------------------------------------------------------------
+    def evaluate(self, round_name: str) -> Scores:
+        a = self.aligned(round_name)
+        return score_probabilities(predict(self.model, a.pairs.ref, a.pairs.live), a, self.cfg.threshold)
+
+    def _finish(self, g: int, round_name: str | None, policy: str, note: dict[str, Any]) -> GenerationResult:
+        """Evaluate detector ``g`` and append its metrics line (everything from the knowledge base and ``note``)."""
+        kept, _ = generic_priors(self.kb, g)
+        added = {
+            k: self.kb.count(g, k) - (self.kb.count(g - 1, k) if g > 1 else 0) for k in ("prior", "detected")
+        }
+        result = GenerationResult(
+            generation=g,
+            round_name=round_name,
+            policy=policy,
+            validation=self.evaluate(self.dataset.validation.name),
+            test=self.evaluate(self.dataset.test.name) if self.evaluate_test else None,
+            candidates=int(note.get("candidates", 0)),
+            admitted=added["detected"] if g > 1 else 0,
+            admitted_real=note.get("admitted_real"),
+            dropped=int(note.get("dropped", 0)),
+            filtered=g > 1 and added["prior"] > 0,
+            generic_kept=len(kept),
+            kb_counts={k: self.kb.count(g, k) for k in ("reference", "prior", "detected")},
+        )
+        self.results.append(result)
+        self._write_metrics()
+        return result
+
+    def close(self) -> None:
+        self.kb.close()
+
+    def __enter__(self) -> LifelongRun:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
