@@ -1,0 +1,102 @@
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from lcd.detect.checkpoint import load_checkpoint
+from lcd.kb import verify
+from lcd.lifelong import Admission, LifelongRun, admit_none, lifelong_config, paper_policy
+from lcd.sim import Workspace
+
+CFG = lifelong_config("tiny", threshold=0.2)  # an untrained tiny detector is unsure: see candidates
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    with Workspace("living_room", seed=0, preset="tiny") as ws:
+        return ws.dataset(test_group=1, extra_rounds=1)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("gen1cache")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(dataset, cache, tmp_path_factory):
+    root = tmp_path_factory.mktemp("full")
+    with LifelongRun(root, dataset, CFG, seed=0, cache_dir=cache) as run:
+        results = run.run(paper_policy)
+    return root, [r.to_json() for r in results]
+
+
+def _weights(root, g):
+    model, _, _ = load_checkpoint(root / "checkpoints" / f"gen_{g:03d}.pt")
+    return model.state_dict()
+
+
+def _same_weights(a, b):
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_run_learns_from_every_drive_and_records_provenance(uninterrupted, dataset):
+    root, results = uninterrupted
+    assert [r["generation"] for r in results] == [1, 2, 3]
+    assert [r["round_name"] for r in results] == [None, dataset.retrain.name, dataset.extra[0].name]
+    assert results[1]["candidates"] > 0 and results[1]["admitted"] == results[1]["candidates"]
+    assert all(0.0 <= r["validation"]["f_score"] <= 1.0 for r in results)
+    assert verify(root / "kb").ok
+    lines = (root / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(x) for x in lines] == results
+
+
+def test_resume_after_a_clean_stop_gives_identical_results(uninterrupted, dataset, cache, tmp_path):
+    full_root, full = uninterrupted
+    with LifelongRun(tmp_path, dataset, CFG, seed=0, cache_dir=cache) as run:
+        run.run(paper_policy, rounds=[dataset.retrain.name])  # stop after one drive
+    with LifelongRun(tmp_path, dataset, CFG, seed=0, cache_dir=cache) as run:
+        results = [r.to_json() for r in run.run(paper_policy)]
+    assert results == full
+    assert _same_weights(_weights(tmp_path, 3), _weights(full_root, 3))
+
+
+def test_resume_after_a_crash_between_commit_and_checkpoint(uninterrupted, dataset, cache, tmp_path):
+    full_root, full = uninterrupted
+    with LifelongRun(tmp_path, dataset, CFG, seed=0, cache_dir=cache) as run:
+        run.run(paper_policy, rounds=[dataset.retrain.name])
+    # what a crash right after the knowledge-base commit of generation 2 leaves behind
+    os.remove(tmp_path / "checkpoints" / "gen_002.pt")
+    lines = (tmp_path / "metrics.jsonl").read_text().splitlines()
+    (tmp_path / "metrics.jsonl").write_text(lines[0] + "\n")
+    for d in (tmp_path / "filters").iterdir():
+        for f in d.iterdir():
+            f.unlink()
+        d.rmdir()
+    with LifelongRun(tmp_path, dataset, CFG, seed=0, cache_dir=cache) as run:
+        results = [r.to_json() for r in run.run(paper_policy)]
+    assert results == full
+    assert _same_weights(_weights(tmp_path, 3), _weights(full_root, 3))
+
+
+def test_a_run_directory_refuses_another_run(uninterrupted, dataset, cache):
+    root, _ = uninterrupted
+    with pytest.raises(ValueError, match="holds another run"):
+        LifelongRun(root, dataset, CFG, seed=1, cache_dir=cache)
+
+
+def test_admission_bits_must_match_the_candidates(dataset, cache, tmp_path):
+    with LifelongRun(tmp_path, dataset, CFG, seed=0, cache_dir=cache) as run:
+        obs = run.observe(dataset.retrain.name)
+        with pytest.raises(ValueError, match="bits for"):
+            run.apply(obs, Admission(np.ones(len(obs) + 1, bool), False, "bad"))
+        r = run.apply(obs, admit_none(obs, run.context(dataset.retrain.name)))
+    assert r.admitted == 0 and r.kb_counts["detected"] == 0 and not r.filtered
+
+
+def test_the_policy_never_sees_ground_truth(dataset, cache, tmp_path):
+    with LifelongRun(tmp_path, dataset, CFG, seed=0, cache_dir=cache) as run:
+        obs = run.observe(dataset.retrain.name)
+    fields = set(vars(obs))
+    assert not {"change", "change_mask", "truth", "gt"} & fields
