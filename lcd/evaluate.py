@@ -19,7 +19,8 @@ from lcd.metrics import Scores, pooled_scores, threshold
 class AlignedRound:
     """A live round registered to its reference frames, with ground truth carried along.
 
-    ``pairs.ref`` are reference frames, ``pairs.live`` the warped live frames,
+    ``pairs.ref`` are reference frames, ``pairs.live`` the warped live frames
+    (reference pixels outside the warp),
     ``pairs.change`` the warped ground truth (all False for unlabelled
     rounds), ``pairs.valid`` the warp's valid pixels.
     """
@@ -44,7 +45,10 @@ def align_round(
         a = align(ref, frame.rgb, method)
         gt = frame.change_mask if frame.change_mask is not None else np.zeros(a.valid.shape, bool)
         refs.append(ref)
-        lives.append(a.warped)
+        # Outside the warp the live image is undefined: show the detector the reference there,
+        # so the warp's border is not an edge it can mistake for change (those pixels are
+        # invalid for losses and scores anyway).
+        lives.append(np.where(a.valid[..., None], a.warped, ref))
         changes.append(warp_mask(a, gt))
         valids.append(a.valid)
         alignments.append(a)

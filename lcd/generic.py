@@ -22,9 +22,21 @@ from lcd.synth import SynthConfig, make_sampler
 
 log = logging.getLogger(__name__)
 
-# Object size prior for synthesis: the robot looks for small objects. sqrt(area) / image
-# height of the simulator's objects is 0.01-0.06 (bench/object_sizes.py, 10th-90th percentile).
-GENERIC_SYNTH = SynthConfig(size_range=(0.012, 0.07), min_size_px=2.0)
+# Synthesis for the generic detector, from what is known of the robot, not of any test round:
+# - objects are small: sqrt(area) / image height 0.01-0.06 (bench/object_sizes.py, p10-p90);
+# - two drives differ by the localization error (a few cm, 1-2 degrees: 1-3 px of parallax at
+#   128 x 96 after alignment), by lighting (colour temperature 2700-6500 K: per-channel gains
+#   of +-15 %) and by independent sensor noise (1-4 levels).
+GENERIC_SYNTH = SynthConfig(
+    size_range=(0.012, 0.07),
+    min_size_px=2.0,
+    shift_px=2.0,
+    jitter_rotation_deg=1.0,
+    jitter_scale=0.01,
+    live_brightness=0.15,
+    white_balance=0.15,
+    noise_std=4.0,
+)
 
 
 def generation1_key(

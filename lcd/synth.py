@@ -67,6 +67,8 @@ class SynthConfig:
     live_brightness: float = 0.1  # live gain drawn from [1 - b, 1 + b]
     live_contrast: float = 0.1  # live contrast factor drawn from [1 - c, 1 + c]
     live_gamma: float = 0.1  # live gamma drawn from [1 - g, 1 + g]
+    white_balance: float = 0.0  # live per-channel gain drawn from [1 - w, 1 + w] (colour temperature)
+    noise_std: float = 0.0  # 8-bit levels; live read noise std drawn from [0, n] (independent of ref)
 
     def __post_init__(self) -> None:
         lo, hi = self.objects_per_pair
@@ -81,10 +83,10 @@ class SynthConfig:
         for name in ("object_brightness", "object_contrast", "object_saturation", "jitter_scale"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)}")
-        for name in ("live_brightness", "live_contrast", "live_gamma"):
+        for name in ("live_brightness", "live_contrast", "live_gamma", "white_balance"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)}")
-        for name in ("min_size_px", "rotation_deg", "feather_sigma", "object_hue_deg"):
+        for name in ("min_size_px", "rotation_deg", "feather_sigma", "object_hue_deg", "noise_std"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("shift_px", "jitter_rotation_deg"):
@@ -99,7 +101,17 @@ class SynthConfig:
     @property
     def has_photometric_jitter(self) -> bool:
         """Whether the live image's brightness, contrast or gamma is changed."""
-        return self.live_brightness > 0 or self.live_contrast > 0 or self.live_gamma > 0
+        return (
+            self.live_brightness > 0
+            or self.live_contrast > 0
+            or self.live_gamma > 0
+            or self.white_balance > 0
+        )
+
+    @property
+    def has_noise(self) -> bool:
+        """Whether the live image gets read noise of its own."""
+        return self.noise_std > 0
 
 
 # ----------------------------------------------------------------------------- validation
@@ -299,8 +311,19 @@ def _photometric(live: np.ndarray, rng: np.random.Generator, config: SynthConfig
     gamma = 1.0 + rng.uniform(-config.live_gamma, config.live_gamma)
     levels = np.arange(256, dtype=np.float64) / 255.0
     curve = ((np.power(levels, gamma) - 0.5) * contrast + 0.5) * gain
+    if config.white_balance > 0:  # one curve per channel: a colour-temperature shift
+        wb = 1.0 + rng.uniform(-config.white_balance, config.white_balance, 3)
+        table = np.clip(np.rint(curve[None, :, None] * wb[None, None, :] * 255.0), 0, 255).astype(np.uint8)
+        return cv2.LUT(live, table)
     table = np.clip(np.rint(curve * 255.0), 0, 255).astype(np.uint8)
     return cv2.LUT(live, table)
+
+
+def _noise(live: np.ndarray, rng: np.random.Generator, config: SynthConfig) -> np.ndarray:
+    """Independent Gaussian read noise on the live image, std drawn from [0, noise_std] levels."""
+    std = rng.uniform(0.0, config.noise_std)
+    noisy = live.astype(np.float32) + rng.standard_normal(live.shape, dtype=np.float32) * np.float32(std)
+    return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
 
 
 # ----------------------------------------------------------------------------- public API
@@ -352,6 +375,8 @@ def _synthesize(
         live, alpha, valid = _warp_live(live, alpha, matrix)
     if config.has_photometric_jitter:
         live = _photometric(live, rng, config)
+    if config.has_noise:
+        live = _noise(live, rng, config)
     change = (alpha >= CHANGE_ALPHA) & valid
     return live, change, valid
 

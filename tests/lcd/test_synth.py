@@ -170,3 +170,30 @@ def test_input_errors(background: np.ndarray) -> None:
 def test_config_errors(kwargs: dict) -> None:
     with pytest.raises(ValueError):
         SynthConfig(**kwargs)
+
+
+def test_white_balance_and_noise_change_only_the_live_image():
+    rng_img = np.random.default_rng(0)
+    background = rng_img.integers(40, 200, (48, 64, 3), dtype=np.uint8)
+    mask = np.ones((6, 6), bool)
+    prior = ObjectPrior(np.full((6, 6, 3), 255, np.uint8), mask, "box", "generic")
+    cfg = SynthConfig(
+        negative_prob=1.0,
+        shift_px=0.0,
+        jitter_rotation_deg=0.0,
+        jitter_scale=0.0,
+        live_brightness=0.0,
+        live_contrast=0.0,
+        live_gamma=0.0,
+        white_balance=0.2,
+        noise_std=4.0,
+    )
+    ref, live, change, valid = synthesize_pair(background, [prior], np.random.default_rng(3), cfg)
+    assert np.array_equal(ref, background) and not change.any() and valid.all()
+    diff = live.astype(int) - background.astype(int)
+    per_channel = diff.reshape(-1, 3).mean(0)
+    assert np.ptp(per_channel) > 1.0  # channels shifted differently: a colour cast
+    again = synthesize_pair(background, [prior], np.random.default_rng(3), cfg)[1]
+    assert np.array_equal(live, again)
+    with pytest.raises(ValueError, match="noise_std"):
+        SynthConfig(noise_std=-1.0)
