@@ -49,6 +49,31 @@ def _cmd_generic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from lcd.experiments.datasets import parse_datasets
+    from lcd.experiments.paper import parse_methods, parse_seeds, run_paper
+    from lcd.experiments.supervised import SupervisedConfig
+    from lcd.lifelong import lifelong_config
+
+    cfg = lifelong_config(args.preset)
+    out = run_paper(
+        args.preset,
+        parse_datasets(args.datasets),
+        parse_seeds(args.seeds),
+        args.out,
+        cache_dir=args.cache,
+        methods=parse_methods(args.methods),
+        generations=args.generations,
+        extra_groups=args.extra_groups,
+        supervised=SupervisedConfig(mode=args.supervised, synthetic_pairs=cfg.synthetic_pairs),
+        figure_frames=args.figure_frames,
+        progress=not args.quiet,
+    )
+    print(out.table1)
+    print("\n".join(f"{name}: {path}" for name, path in out.files.items()))
+    return 0
+
+
 def _cmd_kb(args: argparse.Namespace) -> int:
     from lcd.kb import info, verify
 
@@ -101,6 +126,31 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", default="runs/generic", help="where results.json, results.csv, table.md go")
     gen.add_argument("--quiet", action="store_true", help="no progress bars")
     gen.set_defaults(func=_cmd_generic)
+
+    pap = sub.add_parser(
+        "paper", help="the paper's experiments: supervised, generic, proposed with / without filter"
+    )
+    pap.add_argument("--preset", default="quick", choices=PRESETS)
+    pap.add_argument("--datasets", default="all", help="'all' or a list like LR-1,COR-2")
+    pap.add_argument(
+        "--seeds", default="0,1,2", help="comma-separated seeds (each decides rooms and training)"
+    )
+    pap.add_argument(
+        "--methods", default="all", help="'all' or a list of supervised,generic,proposed,proposed_no_filter"
+    )
+    pap.add_argument("--generations", type=int, default=1, help="adaptation generations (the paper: 1)")
+    pap.add_argument(
+        "--extra-groups", default="retrain", choices=("retrain", "mixed", "alternate"),
+        help="object groups of the extra drives (with --generations > 1); 'retrain' keeps the test group unseen",
+    )  # fmt: skip
+    pap.add_argument(
+        "--supervised", default="decoder", choices=("decoder", "scratch"), help="supervised recipe"
+    )
+    pap.add_argument("--figure-frames", type=int, default=4, help="test frames in figure4.png (0: none)")
+    pap.add_argument("--cache", default="runs/cache", help="generation-1 detector cache directory")
+    pap.add_argument("--out", default="runs/paper", help="run directories, results, table1.md, figures")
+    pap.add_argument("--quiet", action="store_true", help="no progress bars")
+    pap.set_defaults(func=_cmd_paper)
     return parser
 
 
