@@ -129,7 +129,6 @@ def test_a_folder_of_another_configuration_is_refused(tmp_path, fast_budget):
         run_paper(**kw, lifelong=lifelong_config("tiny", threshold=0.3))
 
 
-@pytest.mark.slow
 def test_tiny_preset_end_to_end(tmp_path):
     """The real tiny budgets, one dataset, one seed, every method."""
     out = run_paper("tiny", [("corridor", 2)], [1], tmp_path / "out", tmp_path / "cache", lifelong=CFG,
