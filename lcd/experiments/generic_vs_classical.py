@@ -73,8 +73,8 @@ def run(
                     **{f"generic_{k}": round(100 * v, 2) for k, v in vars(generic).items()},
                 }
             )
-    if out_dir is not None:
-        write_results(rows, Path(out_dir))
+        if out_dir is not None:  # after every workspace: partial results survive an interruption
+            write_results(rows, Path(out_dir))
     return rows
 
 
