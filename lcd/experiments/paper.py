@@ -18,52 +18,28 @@ second invocation reads finished work instead of recomputing it.
 
 from __future__ import annotations
 
-import json
 import os
-import time
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
-from functools import cached_property
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from lcd.data.types import Dataset
-from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
-from lcd.detect.config import DetectorConfig, config_hash, detector_config
-from lcd.detect.cscd import CSCDNet
-from lcd.detect.train import predict
-from lcd.evaluate import AlignedRound, align_round, score_probabilities
+from lcd.detect.config import detector_config
 from lcd.experiments.datasets import dataset_name
+from lcd.experiments.jobs import Gen1, Job, figure_columns, generic_row, lifelong_rows, supervised_row
 from lcd.experiments.plots import Figure4Column, figure3, figure4, pick_columns
 from lcd.experiments.report import generations_table, methods_table, table1, write_rows
-from lcd.experiments.supervised import SupervisedConfig, labelled_pairs, train_supervised
-from lcd.generic import GENERIC_SYNTH, generic_detector
-from lcd.lifelong import (
-    AdmissionPolicy,
-    GenerationResult,
-    LifelongConfig,
-    LifelongRun,
-    lifelong_config,
-    paper_policy,
-    paper_policy_without_filter,
-)
-from lcd.metrics import Scores
+from lcd.experiments.supervised import SupervisedConfig
+from lcd.lifelong import LifelongConfig, lifelong_config
 from lcd.priors import generic_bank
-from lcd.priors.types import ObjectPrior
 from lcd.sim.simulator import Workspace
 
 METHODS = ("supervised", "generic", "proposed", "proposed_no_filter")
 COMPUTE_ORDER = ("generic", "supervised", "proposed", "proposed_no_filter")  # generic pays generation 1
-POLICIES: dict[str, AdmissionPolicy] = {
-    "proposed": paper_policy,
-    "proposed_no_filter": paper_policy_without_filter,
-}
 EXTRA_GROUPS = ("retrain", "mixed", "alternate")
-RESULT_FORMAT = "lcd-paper-result"
-TIMING_FILE = "paper_timing.json"  # inside a LifelongRun directory: seconds per generation
 
 
 def parse_methods(spec: str | Sequence[str]) -> list[str]:
@@ -102,199 +78,6 @@ class PaperOutputs:
     rows: list[dict[str, Any]]  # one per (dataset, seed, method, generation): report.FIELDS
     table1: str  # the Table 1 markdown
     files: dict[str, Path]  # name -> written file
-
-
-# -- persistence ----------------------------------------------------------------------------------
-def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
-
-
-def _stored_result(
-    folder: Path, identity: dict[str, Any], compute: Callable[[Path], dict[str, Any]]
-) -> tuple[dict[str, Any], bool]:
-    """(``compute(folder)``, False) stored as ``folder/result.json``, or (the stored one, True)."""
-    path = folder / "result.json"
-    identity = json.loads(json.dumps(identity))  # tuples as JSON lists, as stored
-    if path.exists():
-        stored = json.loads(path.read_text())
-        if stored.get("identity") != identity:
-            diff = sorted(k for k in identity if stored.get("identity", {}).get(k) != identity[k])
-            raise ValueError(f"{folder} holds another result (differs in {diff}); use a new --out")
-        return stored["result"], True
-    folder.mkdir(parents=True, exist_ok=True)
-    result = compute(folder)
-    _write_json(path, {"identity": identity, "result": result})
-    return result, False
-
-
-def _scores_points(s: Scores) -> dict[str, float]:
-    return {"precision": round(100 * s.precision, 2), "recall": round(100 * s.recall, 2),
-            "f_score": round(100 * s.f_score, 2)}  # fmt: skip
-
-
-# -- one (workspace, seed) and one dataset ------------------------------------------------------
-class _Gen1:
-    """The generation-1 detector of one (workspace, seed), trained or loaded once, when first needed."""
-
-    def __init__(self, references: np.ndarray, bank: list[ObjectPrior], det: DetectorConfig, seed: int,
-                 cache_dir: Path, progress: bool) -> None:  # fmt: skip
-        self.args = (references, bank, det, seed, GENERIC_SYNTH, cache_dir, progress)
-        self.seconds = 0.0
-        self._model: tuple[CSCDNet, bool] | None = None
-
-    def get(self) -> tuple[CSCDNet, bool, float]:
-        """(model, came from the cache, seconds it cost the first time in this process)."""
-        if self._model is None:
-            t0 = time.perf_counter()
-            self._model = generic_detector(*self.args)
-            self.seconds = time.perf_counter() - t0
-            return (*self._model, self.seconds)
-        return (*self._model, 0.0)
-
-
-@dataclass
-class _Job:
-    """One dataset and seed: everything the methods share."""
-
-    ds: Dataset
-    seed: int
-    preset: str
-    cfg: LifelongConfig
-    det: DetectorConfig
-    bank: list[ObjectPrior]
-    gen1: _Gen1
-    root: Path  # OUT/runs/<dataset>/seed<k>
-    cache_dir: Path
-    progress: bool
-
-    @cached_property
-    def test(self) -> AlignedRound:
-        return align_round(self.ds.reference, self.ds.test, self.cfg.align)
-
-    @cached_property
-    def references(self) -> np.ndarray:
-        return np.stack([f.rgb for f in self.ds.reference.frames])
-
-    def identity(self, method: str, **extra: Any) -> dict[str, Any]:
-        return {"format": RESULT_FORMAT, "method": method, "dataset": self.ds.name, "seed": self.seed,
-                "preset": self.preset, "detector": config_hash(self.det), "lifelong": self.cfg.to_dict(),
-                "synth": asdict(GENERIC_SYNTH), **extra}  # fmt: skip
-
-    def row(self, method: str, generation: int | None, resumed: bool, **fields: Any) -> dict[str, Any]:
-        kind = self.ds.workspace
-        return {"dataset": self.ds.name, "workspace": kind, "test_group": int(self.ds.name.rsplit("-", 1)[1]),
-                "seed": self.seed, "preset": self.preset, "method": method, "generation": generation,
-                "round": None, "candidates": None, "admitted": None, "admitted_real": None, "filtered": None,
-                "generic_kept": None, "gen1_cached": None, "resumed": resumed, **fields}  # fmt: skip
-
-    def score(self, model: CSCDNet) -> Scores:
-        a = self.test
-        return score_probabilities(predict(model, a.pairs.ref, a.pairs.live), a, self.cfg.threshold)
-
-
-def _generic(job: _Job) -> dict[str, Any]:
-    def compute(_: Path) -> dict[str, Any]:
-        model, cached, seconds = job.gen1.get()
-        t0 = time.perf_counter()
-        scores = job.score(model)
-        return {**_scores_points(scores), "gen1_cached": cached,
-                "seconds": round(seconds + time.perf_counter() - t0, 2)}  # fmt: skip
-
-    result, resumed = _stored_result(job.root / "generic", job.identity("generic"), compute)
-    return job.row("generic", 1, resumed, **result)
-
-
-def _supervised(job: _Job, sup: SupervisedConfig) -> dict[str, Any]:
-    def compute(folder: Path) -> dict[str, Any]:
-        generic = job.gen1.get()[0] if sup.mode == "decoder" else None
-        t0 = time.perf_counter()  # the generic detector's own cost belongs to the generic row
-        labelled = labelled_pairs(align_round(job.ds.reference, job.ds.retrain, job.cfg.align))
-        model = train_supervised(labelled, job.references, job.bank, job.det, GENERIC_SYNTH, job.seed,
-                                 sup, generic, job.progress)  # fmt: skip
-        save_checkpoint(folder / "detector.pt", model, job.det, {"labelled_round": job.ds.retrain.name})
-        scores = job.score(model)
-        return {**_scores_points(scores), "round": job.ds.retrain.name, "labelled_pairs": len(labelled),
-                "seconds": round(time.perf_counter() - t0, 2)}  # fmt: skip
-
-    ident = job.identity("supervised", supervised=sup.to_dict(), labelled_round=job.ds.retrain.name)
-    result, resumed = _stored_result(job.root / "supervised", ident, compute)
-    result = {k: v for k, v in result.items() if k != "labelled_pairs"}
-    return job.row("supervised", None, resumed, **result)
-
-
-def _lifelong_rows(job: _Job, method: str, rounds: list[str]) -> list[dict[str, Any]]:
-    """Rows of generations 2 .. len(rounds) + 1 of ``method``'s LifelongRun (resumed where done)."""
-    root = job.root / method
-    if not (root / "run.json").exists():
-        job.gen1.get()  # train generation 1 into the shared cache once per (workspace, seed)
-    timing_path = root / TIMING_FILE
-    with LifelongRun(root, job.ds, job.cfg, job.seed, job.cache_dir, evaluate_test=True,
-                     progress=job.progress) as run:  # fmt: skip
-        timing = json.loads(timing_path.read_text()) if timing_path.exists() else {"seconds": {}}
-        done = run.rounds_done
-        if done[: len(rounds)] != rounds[: len(done)]:
-            raise ValueError(f"{root} learnt from {done}, which does not start the requested rounds {rounds}")
-        fresh: set[int] = set()
-        for k in range(len(done) + 1, len(rounds) + 1):
-            t0 = time.perf_counter()
-            run.run(POLICIES[method], rounds[:k])
-            timing["seconds"][str(k + 1)] = round(time.perf_counter() - t0, 2)
-            fresh.add(k + 1)
-            _write_json(timing_path, timing)
-        results: list[GenerationResult] = run.results[1 : len(rounds) + 1]
-    return [
-        job.row(
-            method,
-            r.generation,
-            r.generation not in fresh,
-            round=r.round_name,
-            **_scores_points(r.test),
-            candidates=r.candidates,
-            admitted=r.admitted,
-            admitted_real=r.admitted_real,
-            filtered=r.filtered,
-            generic_kept=r.generic_kept,
-            seconds=timing["seconds"].get(str(r.generation)),
-        )  # fmt: skip
-        for r in results
-        if r.test is not None
-    ]
-
-
-def _figure_columns(job: _Job, methods: list[str], final: int, n: int) -> list[Figure4Column]:
-    """Up to ``n`` test frames with the most changed pixels, with every method's mask."""
-    a = job.test
-    area = (a.pairs.change & a.pairs.valid).reshape(len(a.pairs), -1).sum(1)
-    frames = [int(i) for i in np.argsort(-area, kind="stable")[:n] if area[i] > 0]
-    if not frames:
-        return []
-    models: dict[str, CSCDNet] = {}
-    for m in methods:
-        if m == "generic":
-            models[m] = job.gen1.get()[0]
-        elif m == "supervised":
-            models[m] = load_checkpoint(job.root / m / "detector.pt", expected_config=job.det)[0]
-        else:
-            path = job.root / m / "checkpoints" / f"gen_{final:03d}.pt"
-            models[m] = load_checkpoint(path, expected_config=job.det)[0]
-    idx = np.array(frames)
-    preds = {m: predict(model, a.pairs.ref[idx], a.pairs.live[idx]) > job.cfg.threshold
-             for m, model in models.items()}  # fmt: skip
-    return [
-        Figure4Column(
-            job.ds.name,
-            job.seed,
-            f,
-            a.pairs.ref[f],
-            a.pairs.live[f],
-            a.pairs.change[f],
-            a.pairs.valid[f],
-            {m: p[k] for m, p in preds.items()},
-        )  # fmt: skip
-        for k, f in enumerate(frames)
-    ]
 
 
 def _extra_groups(spec: str, test_group: int) -> str:
@@ -364,21 +147,21 @@ def run_paper(
         with Workspace(kind, seed=seed, preset=preset) as ws:
             dsets = {g: ws.dataset(g, generations - 1, _extra_groups(extra_groups, g)) for g in groups[kind]}
         refs = np.stack([f.rgb for f in next(iter(dsets.values())).reference.frames])
-        gen1 = _Gen1(refs, bank, det, seed, cache, progress)
+        gen1 = Gen1(refs, bank, det, seed, cache, progress)
         for g, ds in tqdm(dsets.items(), desc=f"{kind} seed {seed}", disable=not progress, leave=False):
-            job = _Job(ds, seed, preset, cfg, det, bank, gen1, out / "runs" / ds.name / f"seed{seed}",
-                       cache, progress)  # fmt: skip
+            root = out / "runs" / ds.name / f"seed{seed}"
+            job = Job(ds, seed, preset, cfg, det, bank, gen1, root, cache, progress)
             rounds = [ds.retrain.name, *(r.name for r in ds.extra)]
             todo = [m for m in COMPUTE_ORDER if m in methods]
             for m in tqdm(todo, desc=dataset_name(kind, g), disable=not progress, leave=False):
                 if m == "generic":
-                    rows.append(_generic(job))
+                    rows.append(generic_row(job))
                 elif m == "supervised":
-                    rows.append(_supervised(job, sup))
+                    rows.append(supervised_row(job, sup))
                 else:
-                    rows += _lifelong_rows(job, m, rounds)
+                    rows += lifelong_rows(job, m, rounds)
             if figure_frames and seed == seeds[0]:
-                columns[ds.name] = _figure_columns(job, methods, generations + 1, figure_frames)
+                columns[ds.name] = figure_columns(job, methods, generations + 1, figure_frames)
     return _write_outputs(rows, out, columns, figure_frames, {
         "preset": preset, "seeds": seeds, "datasets": [dataset_name(k, g) for k, g in datasets],
         "methods": methods, "generations": generations, "extra_groups": extra_groups,
