@@ -1,0 +1,52 @@
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from lcd.detect.config import detector_config
+from lcd.experiments.datasets import ALL_DATASETS, parse_datasets
+from lcd.generic import GENERIC_SYNTH, generation1_key, generic_detector
+from lcd.priors.types import ObjectPrior
+
+CFG = dataclasses.replace(detector_config("tiny"), gen1_iterations=2, batch_size=2)
+
+
+def _refs(seed=0):
+    return np.random.default_rng(seed).integers(0, 255, (3, 48, 64, 3), dtype=np.uint8)
+
+
+def _priors():
+    return [ObjectPrior(np.full((5, 5, 3), 200, np.uint8), np.ones((5, 5), bool), "box", "generic")]
+
+
+def test_key_depends_on_everything_that_decides_the_detector():
+    base = generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 0)
+    assert base == generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 0)
+    assert base != generation1_key(_refs(1), _priors(), CFG, GENERIC_SYNTH, 0)
+    assert base != generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 1)
+    assert base != generation1_key(_refs(), _priors(), dataclasses.replace(CFG, lr=1e-4), GENERIC_SYNTH, 0)
+    assert base != generation1_key(_refs(), _priors(), CFG, dataclasses.replace(GENERIC_SYNTH, noise_std=0.0), 0)
+    other = [ObjectPrior(np.full((5, 5, 3), 201, np.uint8), np.ones((5, 5), bool), "box", "generic")]
+    assert base != generation1_key(_refs(), other, CFG, GENERIC_SYNTH, 0)
+
+
+def test_generic_detector_is_cached(tmp_path):
+    a, cached_a = generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False)
+    b, cached_b = generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False)
+    assert not cached_a and cached_b
+    sa, sb = a.state_dict(), b.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert len(list(tmp_path.glob("gen1-*.pt"))) == 1
+
+
+def test_generic_detector_checks_the_frame_size(tmp_path):
+    with pytest.raises(ValueError, match="do not match the detector input"):
+        generic_detector(np.zeros((2, 40, 40, 3), np.uint8), _priors(), CFG, 0, cache_dir=tmp_path)
+
+
+def test_dataset_selection():
+    assert len(parse_datasets("all")) == 8 and len(ALL_DATASETS) == 8
+    assert parse_datasets("COR-2,LR-1") == [("living_room", 1), ("corridor", 2)]
+    with pytest.raises(ValueError, match="unknown dataset 'XX-1'"):
+        parse_datasets("XX-1")
