@@ -87,6 +87,12 @@ def _cmd_kb(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcd", description="Lifelong change detection.")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch CPU threads (default: torch's choice; results are bit-identical only for the same count)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("sim", help="render a simulated workspace as a folder dataset with a contact sheet")
     sim.add_argument(
@@ -156,6 +162,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.threads is not None:
+        if args.threads < 1:
+            print(f"lcd: error: --threads must be >= 1, got {args.threads}", file=sys.stderr)
+            return 2
+        import torch
+
+        torch.set_num_threads(args.threads)
     try:
         return int(args.func(args))
     except (ValueError, FileExistsError, RuntimeError) as exc:

@@ -12,6 +12,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import DetectorConfig, config_hash
@@ -48,11 +49,14 @@ def generation1_key(
 ) -> str:
     """sha256 of everything that determines a generation-1 detector."""
     h = hashlib.sha256()
-    h.update(
-        json.dumps(
-            {"detector": config_hash(detector), "synth": asdict(synth), "seed": seed}, sort_keys=True
-        ).encode()
-    )
+    # CPU training is bit-identical only for the same thread count: it is part of the key.
+    ident = {
+        "detector": config_hash(detector),
+        "synth": asdict(synth),
+        "seed": seed,
+        "threads": torch.get_num_threads(),
+    }
+    h.update(json.dumps(ident, sort_keys=True).encode())
     h.update(np.ascontiguousarray(references).tobytes())
     h.update(str(references.shape).encode())
     for p in priors:

@@ -109,6 +109,9 @@ class LifelongRun:
         self.results: list[GenerationResult] = []
         self.model: CSCDNet
         self.filter: PriorFilter | None = None
+        self.gen1_cached: bool | None = (
+            None  # whether generation 1 came from the cache (None: not trained now)
+        )
         self._resume()
 
     # -- run identity, resume -------------------------------------------------------------
@@ -135,7 +138,8 @@ class LifelongRun:
             tmp.write_text(json.dumps(ident, indent=1))
             os.replace(tmp, path)
 
-    def _checkpoint(self, g: int) -> Path:
+    def checkpoint_path(self, g: int) -> Path:
+        """Where detector ``g`` of this run is saved."""
         return self.root / "checkpoints" / f"gen_{g:03d}.pt"
 
     def _filter_dir(self, g: int) -> Path:
@@ -147,7 +151,7 @@ class LifelongRun:
             self._generation1()
             return
         self.results = [r for r in self._read_metrics() if r.generation <= latest]
-        path = self._checkpoint(latest)
+        path = self.checkpoint_path(latest)
         if path.exists():
             self.model, _, _ = load_checkpoint(path, expected_config=self.det_cfg)
         else:  # the crash came between the commit and the checkpoint: recompute from the knowledge base
@@ -199,16 +203,16 @@ class LifelongRun:
         entries += [PriorEntry.from_prior(p) for p in self.bank]
         self.kb.commit(1, entries, policy="init", note={"round": None})
         self.model = self._train(1)
-        save_checkpoint(self._checkpoint(1), self.model, self.det_cfg, {"generation": 1})
+        save_checkpoint(self.checkpoint_path(1), self.model, self.det_cfg, {"generation": 1})
         self._finish(1, None, "init", {})
 
     def _train(self, g: int) -> CSCDNet:
         """Detector ``g`` from the knowledge base at ``g`` (and detector ``g - 1``)."""
         if g == 1:
-            model, _ = generic_detector(self._references, self.bank, self.det_cfg, self.seed, self.synth,
+            model, self.gen1_cached = generic_detector(self._references, self.bank, self.det_cfg, self.seed, self.synth,
                                         self.cache_dir, self.progress)  # fmt: skip
             return model
-        previous, _, _ = load_checkpoint(self._checkpoint(g - 1), expected_config=self.det_cfg)
+        previous, _, _ = load_checkpoint(self.checkpoint_path(g - 1), expected_config=self.det_cfg)
         pairs = retraining_set(self.kb, g, self.cfg, self.synth, child_rng(self.seed, "retrain-set", g))
         return retrain_decoder(
             previous, self.det_cfg, pairs, child_seed(self.seed, "retrain", g), progress=self.progress
@@ -293,7 +297,7 @@ class LifelongRun:
         }
         self.kb.commit(g, [*detected, *priors], policy=admission.policy, note=note)
         self.model = self._train(g)
-        save_checkpoint(self._checkpoint(g), self.model, self.det_cfg, {"generation": g})
+        save_checkpoint(self.checkpoint_path(g), self.model, self.det_cfg, {"generation": g})
         return self._finish(g, obs.round_name, admission.policy, note)
 
     def _detected_entries(self, obs: Observation, admission: Admission) -> list[DetectedEntry]:

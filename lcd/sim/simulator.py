@@ -145,12 +145,19 @@ class Workspace:
         return Round(name=name, frames=tuple(frames), groups=groups, objects=objects, meta=meta)
 
     def dataset(
-        self, test_group: int, extra_rounds: int = 0, extra_groups: str = "mixed", progress: bool = False
+        self, test_group: int, extra_rounds: int = 0, extra_groups: str = "retrain", progress: bool = False
     ) -> Dataset:
-        """The paper's dataset ``<code>-<test_group>``: reference, retrain (other group), validation, test."""
+        """The paper's dataset ``<code>-<test_group>``: reference, retrain (other group), validation, test.
+
+        ``extra_rounds`` further drives follow the retraining round; ``extra_groups``
+        is "retrain" (the retraining group, so the test group stays unseen: the
+        default), or "1", "2", "mixed", "alternate" as in ``extra_round_names``.
+        """
         if test_group not in (1, 2):
             raise ValueError(f"test_group must be 1 or 2, got {test_group!r}")
         other = 3 - test_group
+        if extra_groups == "retrain":
+            extra_groups = str(other)
         rounds = {
             n: self.drive(n, progress)
             for n in ("reference", f"group{other}", f"val_group{other}", f"group{test_group}")
