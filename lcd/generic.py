@@ -15,7 +15,13 @@ import numpy as np
 import torch
 
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
-from lcd.detect.config import DetectorConfig, config_hash
+from lcd.detect.config import (
+    RETRAIN_ONLY_FIELDS,
+    DetectorConfig,
+    config_hash,
+    differing_fields,
+    generation1_view,
+)
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.train import train_generation1
 from lcd.priors.types import ObjectPrior
@@ -51,7 +57,7 @@ def generation1_key(
     h = hashlib.sha256()
     # CPU training is bit-identical only for the same thread count: it is part of the key.
     ident = {
-        "detector": config_hash(detector),
+        "detector": config_hash(generation1_view(detector)),
         "synth": asdict(synth),
         "seed": seed,
         "threads": torch.get_num_threads(),
@@ -95,7 +101,11 @@ def generic_detector(
     if cache_dir is not None:
         path = Path(cache_dir) / f"gen1-{generation1_key(references, priors, detector, synth, seed)[:32]}.pt"
         if path.exists():
-            model, _, _ = load_checkpoint(path, expected_config=detector)
+            model, stored, _ = load_checkpoint(path)
+            diff = [f for f in differing_fields(stored, detector) if f not in RETRAIN_ONLY_FIELDS]
+            if diff:  # a hash collision or a hand-copied file: never use it silently
+                raise ValueError(f"{path}: cached detector differs from the requested config in {diff}")
+            model.cfg = detector  # the retrain-only fields follow the caller's config
             log.info("generation-1 detector from cache %s", path)
             return model, True
     model = train_generation1(detector, make_sampler(references, priors, synth), seed, progress=progress)

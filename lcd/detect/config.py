@@ -127,6 +127,7 @@ PRESETS: dict[str, DetectorConfig] = {
         batch_size=16,
         gen1_iterations=1000,
         retrain_iterations=300,
+        cache_dtype="float32",  # 1.5 MiB per pair; float16 costs a conversion per step (3.8x vs 4.5-5x)
     ),
     "paper": DetectorConfig(
         preset="paper",
@@ -161,6 +162,16 @@ ARCHITECTURE_FIELDS: tuple[str, ...] = (
     "decoder_depth",
 )
 """Fields that shape the network and its input; the others only steer training."""
+
+
+RETRAIN_ONLY_FIELDS = ("retrain_iterations", "cache_dtype")
+"""Fields that do not touch generation 1: a generation-1 detector is shared across them."""
+
+
+def generation1_view(cfg: DetectorConfig) -> DetectorConfig:
+    """``cfg`` with the retrain-only fields at their defaults: what decides a generation-1 detector."""
+    defaults = DetectorConfig()
+    return dataclasses.replace(cfg, **{n: getattr(defaults, n) for n in RETRAIN_ONLY_FIELDS})
 
 
 def differing_fields(

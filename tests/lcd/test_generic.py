@@ -50,3 +50,13 @@ def test_dataset_selection():
     assert parse_datasets("COR-2,LR-1") == [("living_room", 1), ("corridor", 2)]
     with pytest.raises(ValueError, match="unknown dataset 'XX-1'"):
         parse_datasets("XX-1")
+
+
+def test_retrain_only_fields_share_one_generation1_detector(tmp_path):
+    other = dataclasses.replace(CFG, retrain_iterations=CFG.retrain_iterations + 5, cache_dtype="float16")
+    assert generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 0) == generation1_key(
+        _refs(), _priors(), other, GENERIC_SYNTH, 0
+    )
+    generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False)
+    model, cached = generic_detector(_refs(), _priors(), other, 0, cache_dir=tmp_path, progress=False)
+    assert cached and model.cfg == other
