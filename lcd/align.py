@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from lcd.images import check_image_pair
+
 __all__ = [
     "warp_mask","METHODS", "AlignConfig", "Alignment", "align"]
 
@@ -129,16 +131,6 @@ class Alignment:
 
 
 # ----------------------------------------------------------------------------- helpers
-
-
-def _check_images(ref: np.ndarray, live: np.ndarray) -> None:
-    for name, img in (("ref", ref), ("live", live)):
-        if not isinstance(img, np.ndarray) or img.dtype != np.uint8:
-            raise ValueError(f"{name} must be a uint8 array, got {getattr(img, 'dtype', type(img))}")
-        if img.ndim != 3 or img.shape[2] != 3:
-            raise ValueError(f"{name} must be (H, W, 3), got {img.shape}")
-    if ref.shape != live.shape:
-        raise ValueError(f"ref and live must have the same size, got {ref.shape} and {live.shape}")
 
 
 def _grey(img: np.ndarray) -> np.ndarray:
@@ -452,7 +444,7 @@ def align(
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    _check_images(ref, live)
+    check_image_pair(ref, live)
     height, width = ref.shape[:2]
     all_valid = np.ones((height, width), dtype=bool)
     if method == "none":

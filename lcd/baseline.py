@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from lcd.images import check_image_pair
+
 __all__ = ["BaselineConfig", "classical_change", "classical_change_batch", "difference_map"]
 
 DISTANCES = ("max", "l2")
@@ -56,13 +58,7 @@ class BaselineConfig:
 
 
 def _check(ref: np.ndarray, live: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
-    for name, img in (("ref", ref), ("live", live)):
-        if not isinstance(img, np.ndarray) or img.dtype != np.uint8:
-            raise ValueError(f"{name} must be a uint8 array, got {getattr(img, 'dtype', type(img))}")
-        if img.ndim != 3 or img.shape[2] != 3:
-            raise ValueError(f"{name} must be (H, W, 3), got {img.shape}")
-    if ref.shape != live.shape:
-        raise ValueError(f"ref and live must have the same size, got {ref.shape} and {live.shape}")
+    check_image_pair(ref, live)
     if valid is None:
         return np.ones(ref.shape[:2], dtype=bool)
     valid = np.asarray(valid)
