@@ -85,6 +85,18 @@ def _cmd_kb(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _experiment_args(p: argparse.ArgumentParser, seeds: str, out: str, out_help: str) -> None:
+    """The options every experiment command shares."""
+    p.add_argument("--preset", default="quick", choices=PRESETS)
+    p.add_argument("--datasets", default="all", help="'all' or a list like LR-1,COR-2")
+    p.add_argument(
+        "--seeds", default=seeds, help="comma-separated seeds (each decides the rooms and the training)"
+    )
+    p.add_argument("--cache", default="runs/cache", help="generation-1 detector cache directory")
+    p.add_argument("--out", default=out, help=out_help)
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcd", description="Lifelong change detection.")
     parser.add_argument(
@@ -123,23 +135,16 @@ def build_parser() -> argparse.ArgumentParser:
     gen = sub.add_parser(
         "generic", help="generic detector (generation 1) vs the classical baseline on the 8 datasets"
     )
-    gen.add_argument("--preset", default="quick", choices=PRESETS)
-    gen.add_argument("--datasets", default="all", help="'all' or a list like LR-1,COR-2")
-    gen.add_argument(
-        "--seeds", default="0", help="comma-separated seeds (each decides the rooms and the training)"
+    _experiment_args(
+        gen, seeds="0", out="runs/generic", out_help="where results.json, results.csv, table.md go"
     )
-    gen.add_argument("--cache", default="runs/cache", help="generation-1 detector cache directory")
-    gen.add_argument("--out", default="runs/generic", help="where results.json, results.csv, table.md go")
-    gen.add_argument("--quiet", action="store_true", help="no progress bars")
     gen.set_defaults(func=_cmd_generic)
 
     pap = sub.add_parser(
         "paper", help="the paper's experiments: supervised, generic, proposed with / without filter"
     )
-    pap.add_argument("--preset", default="quick", choices=PRESETS)
-    pap.add_argument("--datasets", default="all", help="'all' or a list like LR-1,COR-2")
-    pap.add_argument(
-        "--seeds", default="0,1,2", help="comma-separated seeds (each decides rooms and training)"
+    _experiment_args(
+        pap, seeds="0,1,2", out="runs/paper", out_help="run directories, results, table1.md, figures"
     )
     pap.add_argument(
         "--methods", default="all", help="'all' or a list of supervised,generic,proposed,proposed_no_filter"
@@ -153,9 +158,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--supervised", default="decoder", choices=("decoder", "scratch"), help="supervised recipe"
     )
     pap.add_argument("--figure-frames", type=int, default=4, help="test frames in figure4.png (0: none)")
-    pap.add_argument("--cache", default="runs/cache", help="generation-1 detector cache directory")
-    pap.add_argument("--out", default="runs/paper", help="run directories, results, table1.md, figures")
-    pap.add_argument("--quiet", action="store_true", help="no progress bars")
     pap.set_defaults(func=_cmd_paper)
     return parser
 
