@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 Mesh = tuple[list[list[float]], list[int], list[list[float]], list[list[float]]]
 """(vertices, indices, normals, uvs) as pybullet's createVisualShape(GEOM_MESH) takes them."""
 
@@ -43,18 +45,22 @@ def box_mesh(half: tuple[float, float, float], tile: float | None) -> Mesh:
 
 def merge_meshes(meshes: list[tuple[Mesh, tuple[float, float, float], float]]) -> Mesh:
     """One mesh of several, each placed at an (x, y, z) offset and turned by a yaw (radians)."""
-    verts: list[list[float]] = []
-    idx: list[int] = []
-    normals: list[list[float]] = []
-    uvs: list[list[float]] = []
-    for (mv, mi, mn, muv), (ox, oy, oz), yaw in meshes:
+    verts, normals, uvs, idx = [], [], [], []
+    base = 0
+    for (mv, mi, mn, muv), offset, yaw in meshes:
         c, s = math.cos(yaw), math.sin(yaw)
-        base = len(verts)
-        verts += [[ox + c * x - s * y, oy + s * x + c * y, oz + z] for x, y, z in mv]
-        normals += [[c * x - s * y, s * x + c * y, z] for x, y, z in mn]
-        uvs += muv
-        idx += [base + i for i in mi]
-    return verts, idx, normals, uvs
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        verts.append(np.asarray(mv) @ rot.T + np.asarray(offset))
+        normals.append(np.asarray(mn) @ rot.T)
+        uvs.append(np.asarray(muv))
+        idx.append(np.asarray(mi) + base)
+        base += len(mv)
+    return (
+        np.concatenate(verts).tolist(),
+        np.concatenate(idx).tolist(),
+        np.concatenate(normals).tolist(),
+        np.concatenate(uvs).tolist(),
+    )
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:

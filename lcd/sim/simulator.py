@@ -13,7 +13,6 @@ any process, with byte-identical results:
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import asdict
@@ -113,7 +112,8 @@ class Workspace:
         poses = drive_poses(self.route, self.cfg, child_rng(self.seed, "round", name, "poses"))
         noise_rng = child_rng(self.seed, "round", name, "noise")
         frames = []
-        for i, pose in enumerate(tqdm(poses, desc=f"{self.code} {name}", disable=not progress, leave=False)):
+        frames_iter = tqdm(poses, desc=f"{self.code} {name}", leave=False) if progress else poses
+        for i, pose in enumerate(frames_iter):
             rgb, depth, instances = world.render(pose, light)
             frames.append(
                 Frame(
@@ -132,16 +132,8 @@ class Workspace:
             for i, (p, m) in enumerate(zip(placements, models))
         )
         # JSON-native (lists, not tuples), so a round read back from a folder compares equal
-        meta = json.loads(
-            json.dumps(
-                {
-                    "workspace": self.kind,
-                    "seed": self.seed,
-                    "lighting": asdict(light),
-                    "sensor": asdict(sensor),
-                }
-            )
-        )
+        lighting = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(light).items()}
+        meta = {"workspace": self.kind, "seed": self.seed, "lighting": lighting, "sensor": asdict(sensor)}
         return Round(name=name, frames=tuple(frames), groups=groups, objects=objects, meta=meta)
 
     def dataset(
