@@ -74,11 +74,17 @@ def camera_pose(
     return pose
 
 
+_CV_TO_GL = np.array([1.0, -1.0, -1.0])  # OpenCV camera axes to OpenGL's (y up, looking down -z)
+
+
 def view_matrix(pose: np.ndarray) -> list[float]:
     """pybullet's column-major 4x4 view matrix (OpenGL: camera looks down -z, y up)."""
-    cv_to_gl = np.diag([1.0, -1.0, -1.0, 1.0])
-    world_to_cam = np.linalg.inv(pose)
-    return (cv_to_gl @ world_to_cam).T.reshape(-1).tolist()
+    rot_t = pose[:3, :3].T  # a pose is rigid: its inverse is [R^T, -R^T t]
+    view = np.empty((4, 4))
+    view[:3, :3] = rot_t * _CV_TO_GL[:, None]
+    view[:3, 3] = -(rot_t @ pose[:3, 3]) * _CV_TO_GL
+    view[3] = (0.0, 0.0, 0.0, 1.0)
+    return view.T.reshape(-1).tolist()
 
 
 def projection_matrix(cfg: SimConfig) -> list[float]:

@@ -69,7 +69,9 @@ class SimConfig:
 
 _PRESETS: dict[str, SimConfig] = {
     "paper": SimConfig(),
-    "quick": SimConfig(width=128, height=96, frame_spacing=0.3, objects_per_round=10, object_max_distance=1.8),
+    "quick": SimConfig(
+        width=128, height=96, frame_spacing=0.3, objects_per_round=10, object_max_distance=1.8
+    ),
     "tiny": SimConfig(
         width=64, height=48, frame_spacing=0.6, max_frames=12, objects_per_round=12, object_max_distance=1.8
     ),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -58,13 +59,19 @@ class Sensor:
     gain: float
     noise_std: float
 
+    @cached_property
+    def _gain_lut(self) -> np.ndarray:
+        return np.clip(np.rint(np.arange(256, dtype=np.float64) * self.gain), 0, 255).astype(np.uint8)
+
+    @cached_property
+    def _noise_levels(self) -> np.ndarray:
+        return np.rint(_QUANTILES * self.noise_std).astype(np.int16)
+
     def apply(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The noisy uint8 image the camera records of the rendered ``rgb``."""
-        gain_lut = np.clip(np.rint(np.arange(256, dtype=np.float64) * self.gain), 0, 255).astype(np.uint8)
-        out = cv2.LUT(np.ascontiguousarray(rgb), gain_lut)
+        out = cv2.LUT(np.ascontiguousarray(rgb), self._gain_lut)
         if self.noise_std > 0:
-            levels = np.rint(_QUANTILES * self.noise_std).astype(np.int16)
-            noise = levels[np.frombuffer(rng.bytes(out.size), dtype=np.uint8)].reshape(out.shape)
+            noise = self._noise_levels[np.frombuffer(rng.bytes(out.size), dtype=np.uint8)].reshape(out.shape)
             out = cv2.add(out.astype(np.int16), noise, dtype=cv2.CV_8U)
         return out
 

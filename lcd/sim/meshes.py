@@ -20,27 +20,38 @@ _FACES = (
 )
 
 
+def _box_template() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[int]]:
+    """Unit-box corner signs (24, 3), normals (24, 3), base uvs (24, 2), u/v axes (24, 2), indices."""
+    signs, normals, base_uv, axes, idx = [], [], [], [], []
+    for n, u, v in _FACES:
+        ua = int(np.flatnonzero(u)[0])
+        va = int(np.flatnonzero(v)[0])
+        first = len(signs)
+        for cu, cv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+            signs.append(np.asarray(n, float) + cu * np.asarray(u, float) + cv * np.asarray(v, float))
+            normals.append([float(c) for c in n])
+            base_uv.append([(cu + 1) / 2, (cv + 1) / 2])
+            axes.append((ua, va))
+        idx += [first, first + 1, first + 2, first, first + 2, first + 3]
+    return np.array(signs), np.array(normals), np.array(base_uv), np.array(axes), idx
+
+
+_BOX_SIGNS, _BOX_NORMALS, _BOX_UV, _BOX_AXES, _BOX_IDX = _box_template()
+_BOX_NORMALS_LIST = _BOX_NORMALS.tolist()
+
+
 def box_mesh(half: tuple[float, float, float], tile: float | None) -> Mesh:
     """A box of half extents ``half`` (metres) whose texture repeats every ``tile`` metres.
 
     ``tile=None`` stretches the texture once over each face (posters, screens).
     """
-    verts: list[list[float]] = []
-    idx: list[int] = []
-    normals: list[list[float]] = []
-    uvs: list[list[float]] = []
-    for n, u, v in _FACES:
-        su = abs(u[0]) * half[0] + abs(u[1]) * half[1] + abs(u[2]) * half[2]
-        sv = abs(v[0]) * half[0] + abs(v[1]) * half[1] + abs(v[2]) * half[2]
-        scale_u = 1.0 if tile is None else 2 * su / tile
-        scale_v = 1.0 if tile is None else 2 * sv / tile
-        base = len(verts)
-        for cu, cv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-            verts.append([n[k] * half[k] + cu * su * u[k] + cv * sv * v[k] for k in range(3)])
-            normals.append([float(c) for c in n])
-            uvs.append([(cu + 1) / 2 * scale_u, (cv + 1) / 2 * scale_v])
-        idx += [base, base + 1, base + 2, base, base + 2, base + 3]
-    return verts, idx, normals, uvs
+    h = np.asarray(half, dtype=np.float64)
+    verts = _BOX_SIGNS * h
+    if tile is None:
+        uvs = _BOX_UV
+    else:
+        uvs = _BOX_UV * (2.0 * h[_BOX_AXES] / tile)
+    return verts.tolist(), list(_BOX_IDX), _BOX_NORMALS_LIST, uvs.tolist()
 
 
 def merge_meshes(meshes: list[tuple[Mesh, tuple[float, float, float], float]]) -> Mesh:
@@ -68,17 +79,11 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
-def prism_mesh(radius: float, length: float, sides: int = 6) -> Mesh:
-    """A closed ``sides``-gon prism along x (a pen's body), circumradius ``radius``, metres.
-
-    pybullet tessellates its cylinders and capsules at four times the cost of a
-    mesh this size, and at the simulator's resolutions a hexagon reads as round.
-    """
-    if sides < 3:
-        raise ValueError(f"a prism needs at least 3 sides, got {sides}")
+def _unit_prism(sides: int) -> Mesh:
+    """A unit prism along x: circumradius 1, length 1 (scaled by ``prism_mesh``)."""
     ang = [2 * math.pi * (i + 0.5) / sides for i in range(sides)]
-    ring = [(radius * math.cos(a), radius * math.sin(a)) for a in ang]
-    hl = length / 2
+    ring = [(math.cos(a), math.sin(a)) for a in ang]
+    hl = 0.5
     verts: list[list[float]] = []
     idx: list[int] = []
     normals: list[list[float]] = []
@@ -106,3 +111,51 @@ def prism_mesh(radius: float, length: float, sides: int = 6) -> Mesh:
             a, b = centre + 1 + i, centre + 1 + (i + 1) % sides
             idx += [centre, a, b] if sx > 0 else [centre, b, a]
     return verts, idx, normals, uvs
+
+
+_PRISMS: dict[int, tuple[np.ndarray, list[int], list[list[float]], list[list[float]]]] = {}
+
+
+def prism_mesh(radius: float, length: float, sides: int = 6) -> Mesh:
+    """A closed ``sides``-gon prism along x (a pen's body), circumradius ``radius``, metres.
+
+    pybullet tessellates its cylinders and capsules at four times the cost of a
+    mesh this size, and at the simulator's resolutions a hexagon reads as round.
+    """
+    if sides < 3:
+        raise ValueError(f"a prism needs at least 3 sides, got {sides}")
+    if sides not in _PRISMS:
+        v, i, n, uv = _unit_prism(sides)
+        _PRISMS[sides] = (np.asarray(v), i, n, uv)
+    verts, idx, normals, uvs = _PRISMS[sides]
+    return (verts * np.array([length, radius, radius])).tolist(), list(idx), normals, uvs
+
+
+def repeat_mesh(mesh: Mesh, offsets: np.ndarray, yaws: np.ndarray) -> Mesh:
+    """One mesh of ``len(offsets)`` copies of ``mesh``, copy k turned by ``yaws[k]`` and moved to ``offsets[k]``."""
+    v, i, n, uv = (np.asarray(a) for a in mesh)
+    c, s = np.cos(yaws), np.sin(yaws)
+    rot = np.zeros((len(yaws), 3, 3))
+    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1.0
+    verts = np.einsum("kij,vj->kvi", rot, v) + np.asarray(offsets)[:, None, :]  # (K, V, 3)
+    normals = np.einsum("kij,vj->kvi", rot, n)
+    idx = i[None, :] + len(v) * np.arange(len(yaws))[:, None]
+    k = len(yaws)
+    return (
+        verts.reshape(-1, 3).tolist(),
+        idx.reshape(-1).tolist(),
+        normals.reshape(-1, 3).tolist(),
+        np.tile(uv, (k, 1)).tolist(),
+    )
+
+
+def with_uv_rect(mesh: Mesh, u0: float, v0: float, u1: float, v1: float) -> Mesh:
+    """``mesh`` with its [0, 1] texture coordinates squeezed into the rectangle (u0, v0)-(u1, v1).
+
+    Several parts of one object can then share one texture atlas, and so one
+    pybullet body (one segmentation id, one body to create per round).
+    """
+    verts, idx, normals, uvs = mesh
+    uv = np.clip(np.asarray(uvs, dtype=np.float64), 0.0, 1.0)
+    uv = np.column_stack([u0 + uv[:, 0] * (u1 - u0), v0 + uv[:, 1] * (v1 - v0)])
+    return verts, idx, normals, uv.tolist()

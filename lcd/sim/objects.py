@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lcd.sim.layout import Part
-from lcd.sim.meshes import box_mesh, merge_meshes, yaw_quaternion
+from lcd.sim.meshes import box_mesh, merge_meshes, prism_mesh, repeat_mesh, with_uv_rect, yaw_quaternion
 
 GROUPS: dict[int, tuple[str, ...]] = {
     1: ("smartphone", "cable", "notepad", "pen"),
@@ -79,25 +79,40 @@ def _flat_box(
     return Part("box", half, (x, y, z + half[2] + LIFT), yaw_quaternion(yaw), rgba, texture, None, name=name)
 
 
+def _atlas(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Two textures side by side: parts map their coordinates into one half each."""
+    return np.ascontiguousarray(np.concatenate([left, right], axis=1))
+
+
+def _solid(rgba: tuple[float, float, float, float], size: int = 16) -> np.ndarray:
+    return np.full((size, size, 3), [round(255 * c) for c in rgba[:3]], np.uint8)
+
+
 def _smartphone(rng, name, x, y, z, yaw) -> ObjectModel:
     length, width, thick = rng.uniform(0.140, 0.165), rng.uniform(0.068, 0.078), 0.008
-    case = _flat_box(name, x, y, z, yaw, (length / 2, width / 2, thick / 2), _rgba(rng, 0.02, 0.8))
-    parts = [case]
-    tex = {}
-    if rng.random() < 0.7:  # face up: the screen shows
-        tex[f"{name}/screen"] = _print_texture(rng, "screen")
-        screen = _flat_box(
-            name,
-            x,
-            y,
-            z + thick,
-            yaw,
-            (length / 2 - 0.004, width / 2 - 0.003, 0.0005),
-            (1, 1, 1, 1),
-            f"{name}/screen",
-        )
-        parts.append(screen)
-    return ObjectModel("smartphone", 1, (length, width, thick + 0.001), tuple(parts), tex)
+    case_rgba = _rgba(rng, 0.02, 0.8)
+    case_half = (length / 2, width / 2, thick / 2)
+    if rng.random() >= 0.7:  # face down: only the case shows
+        case = _flat_box(name, x, y, z, yaw, case_half, case_rgba)
+        return ObjectModel("smartphone", 1, (length, width, thick + 0.001), (case,))
+    # face up: case and screen as one mesh over a two-part texture (one body)
+    screen_tex = _print_texture(rng, "screen")
+    atlas = _atlas(_solid(case_rgba, screen_tex.shape[0]), screen_tex)
+    case = with_uv_rect(box_mesh(case_half, None), 0.05, 0.05, 0.45, 0.95)
+    screen = with_uv_rect(
+        box_mesh((length / 2 - 0.004, width / 2 - 0.003, 0.0005), None), 0.52, 0.02, 0.98, 0.98
+    )
+    mesh = merge_meshes([(case, (0.0, 0.0, 0.0), 0.0), (screen, (0.0, 0.0, thick / 2 + 0.0005), 0.0)])
+    part = Part(
+        "mesh",
+        (),
+        (x, y, z + thick / 2 + LIFT),
+        yaw_quaternion(yaw),
+        texture=f"{name}/atlas",
+        name=name,
+        mesh=mesh,
+    )
+    return ObjectModel("smartphone", 1, (length, width, thick + 0.001), (part,), {f"{name}/atlas": atlas})
 
 
 def _cable(rng, name, x, y, z, yaw) -> ObjectModel:
@@ -112,9 +127,10 @@ def _cable(rng, name, x, y, z, yaw) -> ObjectModel:
         nx, ny = px + seg * math.cos(heading), py + seg * math.sin(heading)
         pts.append(((px + nx) / 2, (py + ny) / 2, heading))
         px, py = nx, ny
-    cx, cy = np.mean([p[0] for p in pts]), np.mean([p[1] for p in pts])
+    centres = np.array([(mx, my, 0.0) for mx, my, _ in pts])
+    centres[:, :2] -= centres[:, :2].mean(axis=0)
     segment = box_mesh((seg / 2 + radius, radius, radius), None)
-    mesh = merge_meshes([(segment, (mx - cx, my - cy, 0.0), h) for mx, my, h in pts])
+    mesh = repeat_mesh(segment, centres, np.array([h for _, _, h in pts]))
     parts = [Part("mesh", (), (x, y, z + radius + LIFT), rgba=colour, name=name, mesh=mesh)]
     xs = [p[0] for p in pts]
     ys = [p[1] for p in pts]
@@ -137,22 +153,23 @@ def _notepad(rng, name, x, y, z, yaw) -> ObjectModel:
 
 def _pen(rng, name, x, y, z, yaw) -> ObjectModel:
     length, radius = rng.uniform(0.13, 0.15), rng.uniform(0.004, 0.0055)
-    q = yaw_quaternion(yaw)
-    bx, by = _local(x, y, yaw, -length * 0.1, 0.0)
-    body = Part(
-        "prism", (radius, length * 0.8), (bx, by, z + radius + LIFT), q, _rgba(rng), tile=None, name=name
+    body_rgba, cap_rgba = _rgba(rng), _rgba(rng)
+    atlas = _atlas(_solid(body_rgba), _solid(cap_rgba))
+    body = with_uv_rect(prism_mesh(radius, length * 0.8), 0.2, 0.4, 0.3, 0.6)
+    cap = with_uv_rect(prism_mesh(radius * 1.1, length * 0.2), 0.7, 0.4, 0.8, 0.6)
+    mesh = merge_meshes(
+        [(body, (-length * 0.1, 0.0, 0.0), 0.0), (cap, (length * 0.4, 0.0, radius * 0.1), 0.0)]
     )
-    cx, cy = _local(x, y, yaw, length * 0.4, 0.0)
-    cap = Part(
-        "prism",
-        (radius * 1.1, length * 0.2),
-        (cx, cy, z + radius * 1.1 + LIFT),
-        q,
-        _rgba(rng),
-        tile=None,
+    part = Part(
+        "mesh",
+        (),
+        (x, y, z + radius + LIFT),
+        yaw_quaternion(yaw),
+        texture=f"{name}/atlas",
         name=name,
+        mesh=mesh,
     )
-    return ObjectModel("pen", 1, (length, 2 * radius, 2 * radius), (body, cap))
+    return ObjectModel("pen", 1, (length, 2 * radius, 2 * radius), (part,), {f"{name}/atlas": atlas})
 
 
 def _handkerchief(rng, name, x, y, z, yaw) -> ObjectModel:

@@ -57,7 +57,8 @@ class World:
 
     # -- building -------------------------------------------------------------------
     def _load_texture(self, name: str, rgb: np.ndarray) -> int:
-        path = os.path.join(self._tmp.name, f"{len(self._textures):03d}.png")
+        # BMP: pybullet's loader reads it as it reads PNG, and writing it costs half (no compression)
+        path = os.path.join(self._tmp.name, f"{len(self._textures):03d}.bmp")
         if not cv2.imwrite(path, np.ascontiguousarray(rgb[:, :, ::-1])):
             raise OSError(f"could not write texture {name!r} to {path}")
         return pb.loadTexture(path, physicsClientId=self._client)
