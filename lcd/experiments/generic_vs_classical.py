@@ -27,11 +27,9 @@ from lcd.detect.train import predict
 from lcd.evaluate import align_round, classical_scores, detector_scores
 from lcd.experiments.datasets import dataset_name
 from lcd.generic import generic_detector
+from lcd.lifelong.config import lifelong_config
 from lcd.priors import generic_bank
 from lcd.sim.simulator import Workspace
-
-BANK_PER_CATEGORY = 12
-BANK_SIZE = 64  # pixels; pasted objects are far smaller at every preset
 
 
 def run(
@@ -44,6 +42,8 @@ def run(
 ) -> list[dict[str, Any]]:
     """One row per (dataset, seed): precision, recall, F (points) of both methods."""
     det_cfg = detector_config(preset)
+    # the lifelong runs' generic bank, so both experiments share their generation-1 detectors
+    life = lifelong_config(preset)
     rows: list[dict[str, Any]] = []
     kinds: dict[str, list[int]] = defaultdict(list)
     for kind, group in datasets:
@@ -51,7 +51,7 @@ def run(
     jobs = [(seed, kind) for seed in seeds for kind in kinds]
     for seed, kind in tqdm(jobs, desc="workspaces", disable=not progress):
         t0 = time.perf_counter()
-        bank = generic_bank(BANK_PER_CATEGORY, seed, size=BANK_SIZE)
+        bank = generic_bank(life.bank_per_category, seed, size=life.bank_size)
         with Workspace(kind, seed=seed, preset=preset) as ws:
             reference = ws.drive("reference")
             tests = {g: ws.drive(f"group{g}") for g in kinds[kind]}
