@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench lint clean
+.PHONY: demo test test-slow bench lint clean learned-agents
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -20,6 +20,26 @@ demo: $(STAMP)
 		--episode-threads 2 --cache runs/cache --out runs/demo
 	@echo "The full comparison (8 datasets x 3 seeds, about 40 min here with cached generation-1 detectors):"
 	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --episode-threads 2 --cache runs/cache --out runs/compare"
+
+# The shipped learned agents, one fold per held-out seed (0, 1, 2), each trained on LCD-v0 (quick, 1 drive
+# per episode, every workspace kind) over the two other seeds: REINFORCE with leave-one-out replays, and
+# imitation of the oracle. About 30 min here with the generation-1 detectors cached.
+MODELS := agents/models/reinforce-cv
+learned-agents: $(STAMP)
+	for k in 0 1 2; do \
+		train=$$(echo 0 1 2 | tr ' ' '\n' | grep -v $$k | paste -sd,); \
+		$(VENV)/bin/lcd train --agent reinforce --timesteps 32 --preset quick --workspace random \
+			--train-seeds $$train --eval-seeds $$k --rounds 1 --samples-per-seed 2 --episodes-per-update 2 \
+			--learning-rate 0.01 --eval-freq 0 --checkpoint-freq 0 --cache-dir runs/cache \
+			--out runs/agents/reinforce-cv/fold$$k --no-progress-bar || exit 1; \
+		mkdir -p $(MODELS)/fold$$k; \
+		cp runs/agents/reinforce-cv/fold$$k/model.pt runs/agents/reinforce-cv/fold$$k/model.json $(MODELS)/fold$$k/; \
+		$(VENV)/bin/lcd train --agent imitation --preset quick --workspace random \
+			--train-seeds $$train --eval-seeds $$k --rounds 1 --cache-dir runs/cache \
+			--out runs/agents/imitation-cv/fold$$k --no-progress-bar || exit 1; \
+		mkdir -p agents/models/imitation-cv/fold$$k; \
+		cp runs/agents/imitation-cv/fold$$k/model.pt runs/agents/imitation-cv/fold$$k/model.json agents/models/imitation-cv/fold$$k/; \
+	done
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -73,11 +73,9 @@ def _make_env(dataset: str, env_kwargs: dict[str, Any]) -> Any:
 
 def _episode(env: Any, agent_name: str, seed: int) -> dict[str, Any]:
     from agents.episode import run_episode
-    from agents.learned import LearnedAgent, check_held_out, load_agent
+    from agents.learned import load_agent
 
-    agent = load_agent(agent_name, env)
-    if isinstance(agent, LearnedAgent):
-        check_held_out(agent.meta, seed)
+    agent = load_agent(agent_name, env, seed=seed)  # refuses a model's own training seeds
     return {**run_episode(env, agent, seed).to_json(), "agent": agent_name}
 
 

@@ -107,13 +107,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     env = gym.make(env_id, **kwargs)
     try:
         if Path(args.agent).exists():  # a model saved by `lcd train`
-            from agents.learned import check_held_out, load_learned
+            from agents.learned import check_held_out, fold_models, load_agent, load_learned
 
-            agent = load_learned(args.agent, env)
-            try:
-                check_held_out(agent.meta, args.seed)
-            except ValueError as exc:
-                print(f"lcd run: warning: {exc}", file=sys.stderr)
+            if fold_models(args.agent) is not None:  # a cross-fitted set: the fold that held the seed out
+                agent = load_agent(args.agent, env, seed=args.seed)
+            else:
+                agent = load_learned(args.agent, env)
+                try:
+                    check_held_out(agent.meta, args.seed)
+                except ValueError as exc:
+                    print(f"lcd run: warning: {exc}", file=sys.stderr)
         else:
             agent = make_baseline(args.agent, env)
         ep = run_episode(env, agent, args.seed)
@@ -174,9 +177,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from agents.training import train_from_args
 
     result = train_from_args(args)
-    print(
-        f"model: {result.model}; sidecar: {result.sidecar}; {len(result.episode_returns)} training episodes"
-    )
+    episodes = f"; {len(result.episode_returns)} training episodes" if result.episode_returns else ""
+    print(f"model: {result.model}; sidecar: {result.sidecar}{episodes}")
     return 0
 
 

@@ -57,12 +57,12 @@ def run_specs(
     resumes where it stopped; a learned agent is refused on its own training
     seeds before any work starts.
     """
-    from agents.learned import check_held_out, read_sidecar
+    from agents.learned import model_for_seed
 
     backend = backend or Backend()
     for spec in specs:  # refuse a learned agent on its own training seeds before any work
         if Path(spec.agent).exists():
-            check_held_out(read_sidecar(spec.agent)[0], spec.seed)
+            model_for_seed(spec.agent, spec.seed)
     records: dict[EpisodeSpec, dict[str, Any]] = {}
     todo = []
     for spec in specs:

@@ -32,6 +32,7 @@ LEARNED = {  # agent name -> (algorithm, policy)
     "maskable-ppo-set": ("MaskablePPO", "set"),
     "maskable-ppo-mlp": ("MaskablePPO", "mlp"),
     "reinforce": ("REINFORCE", "scorer"),
+    "imitation": ("BC", "scorer"),  # behaviour cloning of the oracle on the training rooms
 }
 VERSIONED = ("lcd", "numpy", "torch", "gymnasium", "stable-baselines3", "sb3-contrib")
 
@@ -73,6 +74,42 @@ def read_sidecar(path: str | Path) -> tuple[dict[str, Any], Path]:
     return meta, model
 
 
+def fold_models(path: str | Path) -> list[Path] | None:
+    """The model folders of a cross-fitted set, or None when ``path`` is not one.
+
+    A cross-fitted set is a folder without ``model.json`` whose sub-folders
+    each hold a model saved by ``lcd train`` (one per fold: trained on some
+    episode seeds, held out on the others).
+    """
+    p = Path(path)
+    if not p.is_dir() or (p / "model.json").exists():
+        return None
+    folds = sorted(d for d in p.iterdir() if (d / "model.json").is_file())
+    if not folds:
+        raise ValueError(f"{p}: neither a saved model (no model.json) nor a set of folds (no */model.json)")
+    return folds
+
+
+def model_for_seed(path: str | Path, seed: int) -> Path:
+    """The model to evaluate at episode seed ``seed``: ``path`` itself, or the one fold of a set that held it out.
+
+    ``ValueError`` when ``path`` is a single model trained on ``seed``, or a set
+    in which no fold, or more than one, was trained without it.
+    """
+    folds = fold_models(path)
+    if folds is None:
+        check_held_out(read_sidecar(path)[0], seed)
+        return Path(path)
+    free = [f for f in folds if seed not in (read_sidecar(f)[0].get("train_seeds") or [])]
+    if len(free) != 1:
+        trained = {f.name: read_sidecar(f)[0].get("train_seeds") for f in folds}
+        what = "no fold" if not free else f"{len(free)} folds ({', '.join(f.name for f in free)})"
+        raise ValueError(
+            f"{path}: {what} held out episode seed {seed}; a set needs exactly one (train seeds: {trained})"
+        )
+    return free[0]
+
+
 def check_held_out(meta: dict[str, Any], seed: int) -> None:
     """``ValueError`` when ``seed`` is one of the episode seeds the model trained on (any workspace)."""
     seeds = meta.get("train_seeds")
@@ -95,7 +132,7 @@ class LearnedAgent:
         pass
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        if self.algo == "REINFORCE":
+        if self.algo in ("REINFORCE", "BC"):
             return self.model.act(observation, deterministic=True)
         if self.algo == "MaskablePPO":
             if self.env is None:
@@ -123,7 +160,7 @@ def load_learned(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Lear
     meta, model_file = read_sidecar(path)
     _check_spaces(meta, env)
     algo = LEARNED[meta["agent"]][0]
-    if algo == "REINFORCE":
+    if algo in ("REINFORCE", "BC"):
         from agents.train_reinforce import ScorerAgent
 
         model: Any = ScorerAgent.load(model_file, meta)
@@ -138,8 +175,19 @@ def load_learned(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Lear
     return LearnedAgent(meta, model, env)
 
 
-def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None) -> Agent:
-    """A saved learned agent when ``path_or_name`` is an existing path, else a baseline by name."""
-    if Path(path_or_name).exists():
+def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: int | None = None) -> Agent:
+    """A saved learned agent when ``path_or_name`` is an existing path, else a baseline by name.
+
+    With ``seed`` (the episode seed it will act on), a model trained on that
+    seed is refused and a cross-fitted set resolves to its fold that held the
+    seed out (:func:`model_for_seed`); the agent keeps the path's name.
+    """
+    if not Path(path_or_name).exists():
+        return make_baseline(path_or_name, env)
+    if seed is None:
+        if fold_models(path_or_name) is not None:
+            raise ValueError(f"{path_or_name} is a set of folds: pass the episode seed to pick its fold")
         return load_learned(path_or_name, env)
-    return make_baseline(path_or_name, env)
+    agent = load_learned(model_for_seed(path_or_name, seed), env)
+    agent.name = str(path_or_name) if fold_models(path_or_name) is not None else agent.name
+    return agent

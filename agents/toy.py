@@ -12,6 +12,7 @@ everything; the env needs no simulator and steps in microseconds.
 
 from __future__ import annotations
 
+import copy
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -58,6 +59,7 @@ class ToyAdmissionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.observation_space, self.action_space = make_spaces(max_candidates)
         self._n, self._real, self._step, self._last_f = 0, np.zeros(max_candidates, bool), 0, 0.0
         self._obs: dict[str, np.ndarray] | None = None
+        self._episode_start: dict[str, Any] | None = None  # generator state at the last reset
 
     def _drive(self) -> None:
         rng, k = self.np_random, self.max_candidates
@@ -81,6 +83,11 @@ class ToyAdmissionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
+        if (options or {}).get("repeat"):  # replay the last episode (as agents.training.PoolSeeds does)
+            if self._episode_start is None:
+                raise RuntimeError("toy env: nothing to repeat before the first reset")
+            self.np_random.bit_generator.state = self._episode_start
+        self._episode_start = copy.deepcopy(self.np_random.bit_generator.state)
         self._step, self._last_f = 0, 0.0
         self._drive()
         assert self._obs is not None

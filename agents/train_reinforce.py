@@ -20,7 +20,7 @@ baseline), ``eval/`` (mean return on the held-out seeds), ``time/``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +46,9 @@ class Args(CommonArgs):
     """discount of the return-to-go each step's admission is credited with (1: the rest of the episode)"""
     episodes_per_update: int = 4
     """episodes whose losses are averaged into one gradient step"""
+    samples_per_seed: int = 1
+    """rollouts of each drawn episode (same seed, workspace, group); with 2 or more each one's baseline is
+    the mean return of the others (leave-one-out, Kool et al. 2019), which cancels the room-to-room spread"""
     baseline_momentum: float = 0.9
     """moving average of the return-to-go (DVRL's baseline): b <- m b + (1 - m) G"""
     entropy_coef: float = 0.01
@@ -58,6 +61,25 @@ class Args(CommonArgs):
     """width of the scorer"""
     checkpoint_freq: int = 512
     """timesteps between checkpoints under OUT/checkpoints (0: none)"""
+
+
+@dataclass
+class Rollout:
+    """One sampled episode: per step the log-probability of the bits, entropy, bound penalty, reward."""
+
+    log_probs: list[torch.Tensor] = field(default_factory=list)
+    entropies: list[torch.Tensor] = field(default_factory=list)
+    bounds: list[torch.Tensor] = field(default_factory=list)
+    rewards: list[float] = field(default_factory=list)
+    admit_p: list[float] = field(default_factory=list)
+
+
+def returns_to_go(rewards: list[float], gamma: float) -> np.ndarray:
+    """G_t = r_t + gamma G_{t+1}, per step of an episode."""
+    out = np.zeros(len(rewards))
+    for t in reversed(range(len(rewards))):
+        out[t] = rewards[t] + (gamma * out[t + 1] if t + 1 < len(rewards) else 0.0)
+    return out
 
 
 def obs_tensors(obs: dict[str, np.ndarray]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -140,54 +162,66 @@ def train(args: Args) -> TrainResult:
     optimizer = torch.optim.Adam(agent.scorer.parameters(), lr=args.learning_rate)
     logger = make_logger(args)
     baseline: dict[int, float] = {}  # step index -> moving average of the return-to-go
-    spread: dict[
-        int, float
-    ] = {}  # step index -> moving average of its squared deviation (scales the advantage)
+    spread: dict[int, float] = {}  # step index -> moving average of the squared advantage (its scale)
     returns: list[float] = []
     losses: list[torch.Tensor] = []
+    group: list[Rollout] = []  # rollouts of one drawn episode (samples_per_seed of them)
     steps, next_eval, next_ckpt, best = 0, args.eval_freq, args.checkpoint_freq, -np.inf
     bar = tqdm(total=args.timesteps, desc=args.agent, disable=not args.progress_bar)
     try:
         while steps < args.timesteps:
-            # -- one episode with sampled admissions ------------------------------------------------
-            obs, _ = env.reset(seed=args.seed if not returns else None)
-            log_probs, entropies, bounds, rewards, admit_p = [], [], [], [], []
+            # -- one episode with sampled admissions (a replay of the drawn one after the first) ------
+            if group:
+                obs, _ = env.reset(options={"repeat": True})
+            else:
+                obs, _ = env.reset(seed=args.seed if not returns else None)
+            roll = Rollout()
             done = False
             while not done:
                 logits, live = agent.logits(obs, learn=True)
                 dist = torch.distributions.Bernoulli(logits=logits)
                 bits = (torch.rand(logits.shape, generator=agent.generator) < dist.probs).float()
-                log_probs.append((dist.log_prob(bits) * live).sum())  # every candidate gets a gradient
-                entropies.append(dist.entropy()[live].mean())
+                roll.log_probs.append((dist.log_prob(bits) * live).sum())  # every candidate gets a gradient
+                roll.entropies.append(dist.entropy()[live].mean())
                 p = dist.probs[:-1][live[:-1]].mean() if live[:-1].any() else torch.tensor(0.5)
-                bounds.append(torch.relu(p - args.prob_bound) + torch.relu(1 - args.prob_bound - p))
-                admit_p.append(float(p.detach()))
+                roll.bounds.append(torch.relu(p - args.prob_bound) + torch.relu(1 - args.prob_bound - p))
+                roll.admit_p.append(float(p.detach()))
                 obs, reward, terminated, truncated, info = env.step(bits.numpy().astype(np.int8))
-                rewards.append(float(reward))
+                roll.rewards.append(float(reward))
                 steps += 1
                 bar.update()
                 done = terminated or truncated
-            returns.append(sum(rewards))
-            # -- REINFORCE: return-to-go minus its moving average -----------------------------------
-            to_go = np.zeros(len(rewards))
-            for t in reversed(range(len(rewards))):
-                to_go[t] = rewards[t] + (args.gamma * to_go[t + 1] if t + 1 < len(rewards) else 0.0)
-            loss = torch.zeros(())
-            for t, (g, lp, ent, bound) in enumerate(zip(to_go, log_probs, entropies, bounds)):
-                b, v = baseline.get(t, float(g)), spread.get(t, 0.0)
-                advantage = (float(g) - b) / (np.sqrt(v) + 1e-6) if v > 0 else 0.0
-                loss = loss - advantage * lp - args.entropy_coef * ent + args.bound_coef * bound
-                m = args.baseline_momentum
-                baseline[t] = m * b + (1 - m) * float(g)
-                spread[t] = m * v + (1 - m) * (float(g) - b) ** 2
-            losses.append(loss / len(rewards))
+            returns.append(sum(roll.rewards))
+            group.append(roll)
             logger.record_mean("charts/episode_return", returns[-1])
             for key in ("f_score", "test_f_score"):
                 if key in info:
                     logger.record_mean(f"charts/{'val_' if key == 'f_score' else ''}{key}", float(info[key]))
-            logger.record_mean("train/admit_prob", float(np.mean(admit_p)))
-            logger.record_mean("train/entropy", float(torch.stack(entropies).mean().detach()))
-            if len(losses) == args.episodes_per_update:
+            logger.record_mean("train/admit_prob", float(np.mean(roll.admit_p)))
+            logger.record_mean("train/entropy", float(torch.stack(roll.entropies).mean().detach()))
+            if len(group) < args.samples_per_seed and steps < args.timesteps:
+                continue
+            # -- REINFORCE: return-to-go minus its baseline ------------------------------------------
+            to_go = [returns_to_go(r.rewards, args.gamma) for r in group]
+            for i, (roll, g_i) in enumerate(zip(group, to_go)):
+                loss = torch.zeros(())
+                for t, (g, lp, ent, bound) in enumerate(zip(g_i, roll.log_probs, roll.entropies, roll.bounds)):
+                    others = [g_j[t] for j, g_j in enumerate(to_go) if j != i and t < len(g_j)]
+                    m = args.baseline_momentum
+                    if others:  # leave-one-out: the other rollouts of the same episode
+                        raw = float(g) - float(np.mean(others))
+                        v = spread.get(t, raw**2)  # the first group is scaled by itself
+                    else:  # DVRL's moving average over the episodes seen so far
+                        b = baseline.get(t, float(g))
+                        raw = float(g) - b
+                        baseline[t] = m * b + (1 - m) * float(g)
+                        v = spread.get(t, 0.0)
+                    advantage = raw / (np.sqrt(v) + 1e-6) if v > 0 else 0.0
+                    spread[t] = m * spread.get(t, 0.0) + (1 - m) * raw**2 if t in spread else (1 - m) * raw**2
+                    loss = loss - advantage * lp - args.entropy_coef * ent + args.bound_coef * bound
+                losses.append(loss / len(roll.rewards))
+            group = []
+            if len(losses) >= args.episodes_per_update or steps >= args.timesteps:
                 optimizer.zero_grad()
                 total = torch.stack(losses).mean()
                 total.backward()

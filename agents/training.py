@@ -11,6 +11,7 @@ a run. Training envs draw their episodes from ``train_seeds`` only
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import shlex
@@ -30,7 +31,7 @@ class CommonArgs:
     """What every ``lcd train`` run takes, whatever the algorithm."""
 
     agent: str = "ppo-set"
-    """one of ``LEARNED``: ppo-set, ppo-attn, ppo-mlp, maskable-ppo-set, maskable-ppo-mlp, reinforce"""
+    """one of ``LEARNED``: ppo-set, ppo-attn, ppo-mlp, maskable-ppo-set, maskable-ppo-mlp, reinforce, imitation"""
     timesteps: int = 2048
     """environment steps (drives) to train for"""
     preset: str = "quick"
@@ -163,9 +164,24 @@ class PoolSeeds(gym.Wrapper[Any, Any, Any, Any]):
     """
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        """A drawn episode; ``options={"repeat": True}`` replays the last one (same seed, workspace, group).
+
+        A replay leaves the draw's generator where it was, so the episodes drawn
+        afterwards are those a run without replays would draw.
+        """
+        options = dict(options or {})
+        if options.pop("repeat", False):
+            inner = self.env.unwrapped
+            if inner.episode_seed is None:  # type: ignore[attr-defined]
+                raise RuntimeError("PoolSeeds: nothing to repeat before the first reset")
+            state = copy.deepcopy(inner.np_random)
+            try:
+                return self.env.reset(seed=inner.episode_seed, options={**inner.episode_options, **options})  # type: ignore[attr-defined]
+            finally:
+                inner.np_random = state
         if seed is not None:
             self.env.unwrapped.np_random = np.random.default_rng(seed)
-        return self.env.reset(seed=None, options=options)
+        return self.env.reset(seed=None, options=options or None)
 
 
 class SeedCycle(gym.Wrapper[Any, Any, Any, Any]):
@@ -218,6 +234,10 @@ def _trainer(agent: str) -> Any:
         from agents import train_reinforce
 
         return train_reinforce
+    if agent == "imitation":
+        from agents import train_imitation
+
+        return train_imitation
     from agents import train_ppo
 
     return train_ppo
@@ -235,9 +255,9 @@ def _parse(kind: str, text: str) -> Any:
 
 
 def _trainer_classes() -> tuple[type, ...]:
-    from agents import train_ppo, train_reinforce
+    from agents import train_imitation, train_ppo, train_reinforce
 
-    return train_ppo.Args, train_reinforce.Args
+    return train_ppo.Args, train_reinforce.Args, train_imitation.Args
 
 
 def _train_fields() -> dict[str, dataclasses.Field[Any]]:

@@ -1,6 +1,6 @@
 """Comparison-runner throughput: episodes per minute with 1 and 2 workers, local process pool and Ray.
 
-    python bench/bench_compare.py                       # tiny preset, 16 episodes per configuration
+    python bench/bench_compare.py                       # tiny preset, 32 episodes per configuration
     python bench/bench_compare.py --episodes 16 --backends pool
 
 One grid of (agent, dataset, seed) episodes on LCD-Tiny-v0, one torch thread
@@ -26,12 +26,10 @@ FAST = {"threshold": 0.2}
 
 
 def grid(n: int) -> list[EpisodeSpec]:
-    """``n`` episodes: agents x (LR-1, LR-2) x seeds, two workspace seeds (generation-1 detectors)."""
+    """``n`` episodes: agents x (LR-1, LR-2) x workspace seeds 0, 1, ... (8 episodes per seed)."""
     agents = ("paper", "random:0.5", "generic-only", "confidence")
-    cells = [EpisodeSpec(a, d, s) for s in (0, 1) for d in ("LR-1", "LR-2") for a in agents]
-    if n > len(cells):
-        raise SystemExit(f"--episodes at most {len(cells)}")
-    return cells[:n]
+    seeds = range((n + 7) // 8)
+    return [EpisodeSpec(a, d, s) for s in seeds for d in ("LR-1", "LR-2") for a in agents][:n]
 
 
 def timed(specs, out: Path, kw: dict, backend: Backend) -> tuple[float, list[dict]]:
@@ -42,7 +40,7 @@ def timed(specs, out: Path, kw: dict, backend: Backend) -> tuple[float, list[dic
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--episodes", type=int, default=16, help="more amortise the workers' start-up")
+    ap.add_argument("--episodes", type=int, default=32, help="more amortise the workers' start-up")
     ap.add_argument("--backends", nargs="+", default=["pool", "ray"], choices=("pool", "ray"))
     args = ap.parse_args()
     specs = grid(args.episodes)

@@ -211,6 +211,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._first_f = 0.0
         self._done = True
         self.episode_seed: int | None = None
+        self.episode_options: dict[str, Any] = {}  # reset options that replay this episode with its seed
         self.gen1_cached: bool | None = None  # whether this episode's generation 1 came from the cache
 
     # -- arguments ---------------------------------------------------------------------------
@@ -265,6 +266,9 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._close_run()
         self._episodes += 1
         self.episode_seed = episode_seed
+        self.episode_options = {"workspace": kind, "test_group": int(group)}
+        if "dataset_name" in options:
+            self.episode_options["dataset_name"] = options["dataset_name"]
         self._run = LifelongRun(
             self._episode_dir(), dataset, self.cfg, seed=episode_seed, cache_dir=self.cache_dir,
             evaluate_test=False,

@@ -76,3 +76,44 @@ def test_maskable_ppo_and_reinforce_train_on_lcd_tiny(gen1_cache, tmp_path, agen
     finally:
         env.close()
     assert ep.agent == agent and len(ep.steps) == 2 and "f_score" in ep.test
+
+
+def test_pool_seeds_repeat_replays_the_episode_and_keeps_the_draws(gen1_cache):
+    """The leave-one-out replays of REINFORCE: same room, group and observation; later draws unchanged."""
+    from agents.training import PoolSeeds
+
+    kw = {"workspace": "random", "seed_pool": [0, 1], "cache_dir": gen1_cache, "rounds": 1, "lifelong": FAST}
+    env, plain = (PoolSeeds(make_env("LCD-Tiny-v0", kw)) for _ in range(2))
+    try:
+        with pytest.raises(RuntimeError, match="nothing to repeat"):
+            env.reset(options={"repeat": True})
+        obs, info = env.reset(seed=3)
+        again, info2 = env.reset(options={"repeat": True})
+        assert (info2["dataset"], info2["seed"]) == (info["dataset"], info["seed"])
+        for key in obs:
+            assert (obs[key] == again[key]).all(), key
+        plain.reset(seed=3)
+        for _ in range(3):  # the replay left the draw of the next episodes where it was
+            assert env.reset()[1]["dataset"] == plain.reset()[1]["dataset"]
+            assert env.unwrapped.episode_seed == plain.unwrapped.episode_seed
+    finally:
+        env.close()
+        plain.close()
+
+
+
+def test_imitation_on_lcd_tiny_collects_one_drive_per_room_and_names_what_it_lacks(gen1_cache, tmp_path):
+    """The tiny detector finds no real object (its generation 1 is 100 steps): a clear error, no model."""
+    from agents import train_imitation
+
+    args = train_imitation.Args(preset="tiny", workspace="living_room", train_seeds=(0, 1), eval_seeds=(EVAL_SEED,),
+                                lifelong=FAST, cache_dir=gen1_cache, out=str(tmp_path), rounds=1,
+                                progress_bar=False, tensorboard=False)  # fmt: skip
+    assert train_imitation.episodes(args) == [(s, {"workspace": "living_room", "test_group": g})
+                                              for s in (0, 1) for g in (1, 2)]  # fmt: skip
+    observations, labels = train_imitation.collect(args)
+    assert len(observations) == 4 and all(lab.shape == (64,) for lab in labels)
+    assert all(not lab[o["valid"] < 0.5].any() for o, lab in zip(observations, labels))
+    with pytest.raises(ValueError, match="needs real and false candidates"):
+        train_imitation.train(args)
+    assert not (tmp_path / "model.pt").exists()

@@ -175,3 +175,101 @@ def test_tensorboard_keys_are_namespaced(tmp_path):
             k.split("/")[0] in ("rollout", "train", "time", "eval", "charts") for k in keys
         ), keys
         assert any(k.startswith("eval/") for k in keys) and any(k.startswith("train/") for k in keys)
+
+
+def test_reinforce_with_leave_one_out_replays_learns_the_toy(tmp_path):
+    """2 rollouts per drawn episode, each the other's baseline: it learns in as many steps as DVRL's average."""
+    res = train_reinforce.train(
+        train_reinforce.Args(timesteps=1024, samples_per_seed=2, out=str(tmp_path), **TOY)
+    )
+    first, last = first_last(res.episode_returns)
+    print(f"reinforce (leave-one-out) {first:.1f} -> {last:.1f}")
+    assert last > first + 60.0
+    assert last > toy_return("all") + 40.0
+
+
+def test_toy_repeat_replays_the_last_episode_and_keeps_the_draws():
+    env, plain = ToyAdmissionEnv(max_candidates=K), ToyAdmissionEnv(max_candidates=K)
+    with pytest.raises(RuntimeError, match="nothing to repeat"):
+        env.reset(options={"repeat": True})
+    first, _ = env.reset(seed=1)
+    again, _ = env.reset(options={"repeat": True})
+    for key in first:
+        np.testing.assert_array_equal(first[key], again[key])
+    plain.reset(seed=1)
+    nxt, want = env.reset()[0], plain.reset()[0]  # the replay did not move the draw of the next episode
+    np.testing.assert_array_equal(nxt["candidates"], want["candidates"])
+
+
+def _fold_set(root, train_seeds: list[list[int]]):
+    """A cross-fitted set under ``root``: one small toy model per fold, its sidecar given ``train_seeds``."""
+    import shutil
+
+    base = root / "base"
+    train_reinforce.train(train_reinforce.Args(timesteps=8, out=str(base), **TOY))
+    folds = root / "folds"
+    for i, seeds in enumerate(train_seeds):
+        shutil.copytree(base, folds / f"fold{i}")
+        side = folds / f"fold{i}" / "model.json"
+        meta = json.loads(side.read_text())
+        side.write_text(json.dumps({**meta, "train_seeds": seeds}))
+    return folds
+
+
+def test_a_set_of_folds_evaluates_each_seed_with_the_fold_that_held_it_out(tmp_path):
+    from agents.learned import fold_models, model_for_seed
+
+    folds = _fold_set(tmp_path, [[1, 2], [0, 2], [0, 1]])
+    assert [p.name for p in fold_models(folds)] == ["fold0", "fold1", "fold2"]
+    assert fold_models(folds / "fold0") is None  # a single model
+    for seed in (0, 1, 2):
+        assert model_for_seed(folds, seed) == folds / f"fold{seed}"
+    with pytest.raises(ValueError, match="3 folds .* held out episode seed 7"):
+        model_for_seed(folds, 7)  # every fold qualifies: ambiguous
+    with pytest.raises(ValueError, match="trained on episode seeds"):
+        model_for_seed(folds / "fold0", 1)
+    env = ToyAdmissionEnv(max_candidates=K)
+    agent = load_agent(str(folds), env, seed=1)
+    assert isinstance(agent, LearnedAgent) and agent.name == str(folds) and agent.train_seeds == [0, 2]
+    with pytest.raises(ValueError, match="set of folds"):
+        load_agent(str(folds), env)
+    (tmp_path / "nothing").mkdir()
+    with pytest.raises(ValueError, match="neither a saved model"):
+        fold_models(tmp_path / "nothing")
+
+
+def test_a_set_where_no_fold_held_a_seed_out_is_refused_before_any_episode(tmp_path):
+    from agents.compare import EpisodeSpec, run_specs
+
+    folds = _fold_set(tmp_path, [[0, 1], [0, 2]])
+    with pytest.raises(ValueError, match="no fold held out episode seed 0"):
+        run_specs([EpisodeSpec(str(folds), "LR-1", 0)], tmp_path / "out", {"id": "LCD-Tiny-v0"}, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_imitation_fits_the_oracle_on_toy_drives_and_generalises_to_unseen_ones(tmp_path):
+    """Behaviour cloning's core on the toy (only the residual feature tells real from false)."""
+    from stable_baselines3.common.logger import configure
+
+    from agents import train_imitation
+    from agents.policies import CandidateScorer
+    from agents.train_reinforce import ScorerAgent
+
+    def drives(seeds):
+        env, out, truth = ToyAdmissionEnv(max_candidates=K), [], []
+        for s in seeds:
+            out.append(env.reset(seed=s)[0])
+            truth.append(env.candidate_truth() & (out[-1]["valid"] > 0.5))
+        return out, truth
+
+    obs, labels = drives(range(40))
+    scorer = CandidateScorer(obs[0]["candidates"].shape[1], obs[0]["state"].shape[0])
+    args = train_imitation.Args(epochs=200, progress_bar=False, tensorboard=False)
+    torch.manual_seed(0)
+    losses = train_imitation.fit(scorer, obs, labels, args, configure(str(tmp_path), ["csv"]))
+    assert losses[-1] < 0.5 * losses[0]
+    agent = ScorerAgent(scorer.eval())
+    test_obs, test_labels = drives(range(1000, 1100))
+    hits = [(agent.act(o)[:-1][o["valid"] > 0.5] == lab[o["valid"] > 0.5]).mean() for o, lab in zip(test_obs, test_labels)]
+    assert np.mean(hits) > 0.95
+    assert all(agent.act(o)[-1] == 1 for o in test_obs[:5])  # the oracle's filter bit

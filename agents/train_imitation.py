@@ -1,0 +1,153 @@
+"""Train a per-candidate admission scorer by imitating the oracle on the training rooms (behaviour cloning).
+
+The oracle admits exactly the candidates that overlap real change; its labels
+come from the simulator's ground truth (``env.unwrapped.candidate_truth()``),
+which exists for the training rooms and is never part of the observation. This
+agent fits the REINFORCE agent's network (:class:`~agents.policies.CandidateScorer`)
+to those labels with a class-weighted binary cross-entropy, so that on rooms
+it has never seen it admits what it judges real from the candidate features
+alone. It needs no reward and no retraining: the drives it learns from are the
+first drive of every training episode (``rounds`` 1) or every drive, stepped
+with the oracle's action (``rounds`` > 1), which is why it is the cheapest
+learned agent: one ``reset`` per training episode.
+
+``lcd train --agent imitation --preset quick --workspace random --train-seeds 1,2 --out DIR``
+visits every (training seed, workspace kind, group) once (``--timesteps``
+bounds the drives collected) and saves ``DIR/model.pt`` and ``DIR/model.json``
+as the REINFORCE agent does; ``lcd run`` and the comparison load it the same way.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from agents.learned import write_sidecar
+from agents.policies import CandidateScorer
+from agents.train_reinforce import ScorerAgent, make_logger
+from agents.training import CommonArgs, TrainResult, make_env
+
+
+@dataclass(frozen=True)
+class Args(CommonArgs):
+    """Behaviour cloning's hyperparameters."""
+
+    agent: str = "imitation"
+    out: str = "runs/agents/imitation"
+    timesteps: int = 1000
+    """at most this many drives are collected (each training episode's drives, in a fixed order)"""
+    epochs: int = 300
+    """full-batch Adam steps on the collected drives"""
+    learning_rate: float = 3e-3
+    """Adam step size"""
+    weight_decay: float = 1e-4
+    """Adam (L2) weight decay"""
+    hidden: int = 64
+    """width of the scorer"""
+
+
+def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
+    """(seed, reset options) of every training episode: each training seed x workspace kind x group."""
+    from lcd.sim.config import WORKSPACE_KINDS
+
+    kinds = WORKSPACE_KINDS if args.workspace == "random" else (args.workspace,)
+    return [(s, {"workspace": k, "test_group": g})
+            for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
+
+
+def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray]]:
+    """Observations of the training drives and the oracle's admission of each (valid slots)."""
+    env_id, env_kwargs = args.env_spec()
+    env = make_env(env_id, {k: v for k, v in env_kwargs.items() if k != "seed_pool"})
+    observations: list[dict[str, np.ndarray]] = []
+    labels: list[np.ndarray] = []
+    plan = episodes(args)
+    drives = args.rounds or 1
+    bar = tqdm(total=min(args.timesteps, len(plan) * drives), desc="imitation: drives",
+               disable=not args.progress_bar)  # fmt: skip
+    try:
+        for seed, options in plan:
+            obs, _ = env.reset(seed=seed, options=options)
+            for i in range(drives):
+                if len(observations) >= args.timesteps:
+                    return observations, labels
+                truth = np.asarray(env.unwrapped.candidate_truth(), bool) & (obs["valid"] > 0.5)  # type: ignore[attr-defined]
+                observations.append(obs)
+                labels.append(truth)
+                bar.update()
+                if i + 1 < drives:  # on to the next drive, admitting as the oracle does (filter on)
+                    obs, *_ = env.step(np.concatenate([truth, [True]]).astype(np.int8))
+    finally:
+        bar.close()
+        env.close()
+    return observations, labels
+
+
+def fit(scorer: CandidateScorer, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray],
+        args: Args, logger: Any) -> list[float]:  # fmt: skip
+    """Class-weighted BCE on the valid slots (and the filter bit, whose label is the oracle's 1); per-epoch losses."""
+    cand = torch.as_tensor(np.stack([o["candidates"] for o in observations]), dtype=torch.float32)
+    valid = torch.as_tensor(np.stack([o["valid"] for o in observations]) > 0.5)
+    state = torch.as_tensor(np.stack([o["state"] for o in observations]), dtype=torch.float32)
+    target = torch.as_tensor(np.stack(labels), dtype=torch.float32)
+    scorer.update_norms(cand, valid, state)
+    n_pos = float(target[valid].sum())
+    n_neg = float(valid.sum()) - n_pos
+    if n_pos == 0 or n_neg == 0:
+        raise ValueError(f"imitation needs real and false candidates in its drives; got {n_pos:.0f} real, {n_neg:.0f} false")
+    pos_weight = torch.tensor(n_neg / n_pos)  # real and false candidates weigh alike
+    optimizer = torch.optim.Adam(scorer.parameters(), lr=args.learning_rate, weight_decay=args.weight_decay)
+    losses = []
+    for epoch in range(args.epochs):
+        admit, filt = scorer(cand, valid, state)
+        bce = torch.nn.functional.binary_cross_entropy_with_logits(
+            admit[valid], target[valid], pos_weight=pos_weight
+        )
+        loss = bce + torch.nn.functional.binary_cross_entropy_with_logits(filt, torch.ones_like(filt))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(float(loss.detach()))
+        with torch.no_grad():
+            hit = ((admit[valid] > 0) == (target[valid] > 0.5)).float().mean()
+        logger.record("train/loss", losses[-1])
+        logger.record("train/accuracy", float(hit))
+        logger.record("time/epochs", epoch + 1)
+        logger.dump(epoch + 1)
+    return losses
+
+
+def train(args: Args) -> TrainResult:
+    """Collect the training drives, fit the scorer; save ``model.pt`` and its sidecar under ``args.out``."""
+    if args.agent != "imitation":
+        raise ValueError(f"agent {args.agent!r} is not the imitation agent")
+    if args.env != "lcd":
+        raise ValueError("the imitation agent trains on an LCD env (it reads candidate_truth() of its rooms)")
+    args.check_extras()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(args.seed)
+    observations, labels = collect(args)
+    if not observations:
+        raise ValueError("imitation: no training drives collected (timesteps or train_seeds empty?)")
+    k, f = observations[0]["candidates"].shape
+    scorer = CandidateScorer(f, observations[0]["state"].shape[0], args.hidden)
+    logger = make_logger(args)
+    try:
+        losses = fit(scorer, observations, labels, args, logger)
+    finally:
+        logger.close()
+    scorer.eval()
+    agent = ScorerAgent(scorer, args.seed)
+    agent.save(out / "model.pt")
+    n_valid = sum(int((o["valid"] > 0.5).sum()) for o in observations)
+    real = sum(int(lab.sum()) for lab in labels) / max(n_valid, 1)
+    sidecar = write_sidecar(out, args.record("model.pt", int(k), scorer=scorer.config, drives=len(observations),
+                                             candidates=n_valid, real_share=real, final_loss=losses[-1]))  # fmt: skip
+    return TrainResult(out / "model.pt", sidecar, [])
