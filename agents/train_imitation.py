@@ -43,7 +43,7 @@ class Args(CommonArgs):
     timesteps: int = 1000
     """at most this many drives are collected (each training episode's drives, in a fixed order)"""
     epochs: int = 300
-    """full-batch Adam steps on the collected drives"""
+    """at most this many full-batch Adam steps; the number is chosen by leaving one training seed out at a time"""
     learning_rate: float = 3e-3
     """Adam step size"""
     weight_decay: float = 1e-4
@@ -61,12 +61,13 @@ def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
             for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
 
 
-def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray]]:
-    """Observations of the training drives and the oracle's admission of each (valid slots)."""
+def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray]:
+    """Observations of the training drives, the oracle's admission of each (valid slots), their seeds."""
     env_id, env_kwargs = args.env_spec()
     env = make_env(env_id, {k: v for k, v in env_kwargs.items() if k != "seed_pool"})
     observations: list[dict[str, np.ndarray]] = []
     labels: list[np.ndarray] = []
+    seeds: list[int] = []
     plan = episodes(args)
     drives = args.rounds or 1
     bar = tqdm(total=min(args.timesteps, len(plan) * drives), desc="imitation: drives",
@@ -76,26 +77,43 @@ def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray]]:
             obs, _ = env.reset(seed=seed, options=options)
             for i in range(drives):
                 if len(observations) >= args.timesteps:
-                    return observations, labels
+                    return observations, labels, np.array(seeds)
                 truth = np.asarray(env.unwrapped.candidate_truth(), bool) & (obs["valid"] > 0.5)  # type: ignore[attr-defined]
                 observations.append(obs)
                 labels.append(truth)
+                seeds.append(seed)
                 bar.update()
                 if i + 1 < drives:  # on to the next drive, admitting as the oracle does (filter on)
                     obs, *_ = env.step(np.concatenate([truth, [True]]).astype(np.int8))
     finally:
         bar.close()
         env.close()
-    return observations, labels
+    return observations, labels, np.array(seeds)
 
 
-def fit(scorer: CandidateScorer, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray],
-        args: Args, logger: Any) -> list[float]:  # fmt: skip
-    """Class-weighted BCE on the valid slots (and the filter bit, whose label is the oracle's 1); per-epoch losses."""
+Drives = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]  # candidates, valid, state, labels
+
+
+def as_tensors(observations: list[dict[str, np.ndarray]], labels: list[np.ndarray]) -> Drives:
+    """(N, K, F) candidates, bool (N, K) valid, (N, S) state, (N, K) float labels."""
     cand = torch.as_tensor(np.stack([o["candidates"] for o in observations]), dtype=torch.float32)
     valid = torch.as_tensor(np.stack([o["valid"] for o in observations]) > 0.5)
     state = torch.as_tensor(np.stack([o["state"] for o in observations]), dtype=torch.float32)
-    target = torch.as_tensor(np.stack(labels), dtype=torch.float32)
+    return cand, valid, state, torch.as_tensor(np.stack(labels), dtype=torch.float32)
+
+
+def _loss(scorer: CandidateScorer, drives: Drives, pos_weight: torch.Tensor) -> torch.Tensor:
+    cand, valid, state, target = drives
+    admit, filt = scorer(cand, valid, state)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(admit[valid], target[valid], pos_weight=pos_weight)
+    return bce + torch.nn.functional.binary_cross_entropy_with_logits(filt, torch.ones_like(filt))
+
+
+def fit(scorer: CandidateScorer, drives: Drives, args: Args, epochs: int, logger: Any = None,
+        held_out: Drives | None = None) -> tuple[list[float], list[float]]:  # fmt: skip
+    """Class-weighted BCE on the valid slots (the filter bit learns the oracle's 1): per-epoch training losses,
+    and the loss on ``held_out`` after each epoch (empty without it)."""
+    cand, valid, state, target = drives
     scorer.update_norms(cand, valid, state)
     n_pos = float(target[valid].sum())
     n_neg = float(valid.sum()) - n_pos
@@ -103,24 +121,43 @@ def fit(scorer: CandidateScorer, observations: list[dict[str, np.ndarray]], labe
         raise ValueError(f"imitation needs real and false candidates in its drives; got {n_pos:.0f} real, {n_neg:.0f} false")
     pos_weight = torch.tensor(n_neg / n_pos)  # real and false candidates weigh alike
     optimizer = torch.optim.Adam(scorer.parameters(), lr=args.learning_rate, weight_decay=args.weight_decay)
-    losses = []
-    for epoch in range(args.epochs):
-        admit, filt = scorer(cand, valid, state)
-        bce = torch.nn.functional.binary_cross_entropy_with_logits(
-            admit[valid], target[valid], pos_weight=pos_weight
-        )
-        loss = bce + torch.nn.functional.binary_cross_entropy_with_logits(filt, torch.ones_like(filt))
+    losses, held = [], []
+    for epoch in range(epochs):
+        loss = _loss(scorer, drives, pos_weight)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
         losses.append(float(loss.detach()))
-        with torch.no_grad():
-            hit = ((admit[valid] > 0) == (target[valid] > 0.5)).float().mean()
-        logger.record("train/loss", losses[-1])
-        logger.record("train/accuracy", float(hit))
-        logger.record("time/epochs", epoch + 1)
-        logger.dump(epoch + 1)
-    return losses
+        if held_out is not None:
+            with torch.no_grad():
+                held.append(float(_loss(scorer, held_out, pos_weight)))
+        if logger is not None:
+            logger.record("train/loss", losses[-1])
+            logger.record("time/epochs", epoch + 1)
+            logger.dump(epoch + 1)
+    return losses, held
+
+
+def select_epochs(drives: Drives, groups: np.ndarray, args: Args) -> tuple[int, list[float]]:
+    """Epochs with the lowest mean held-out loss, leaving out one training seed at a time.
+
+    Drives of one room are alike, so the held-out part is a whole training seed;
+    with a single training seed there is nothing to hold out and ``args.epochs``
+    is returned. Also returns the mean held-out loss per epoch.
+    """
+    seeds = sorted(set(groups.tolist()))
+    if len(seeds) < 2:
+        return args.epochs, []
+    curves = []
+    for i, s in enumerate(seeds):
+        inside = torch.as_tensor(groups != s)
+        part = tuple(t[inside] for t in drives)
+        rest = tuple(t[~inside] for t in drives)
+        torch.manual_seed(args.seed + 1 + i)
+        scorer = CandidateScorer(drives[0].shape[2], drives[2].shape[1], args.hidden)
+        curves.append(fit(scorer, part, args, args.epochs, held_out=rest)[1])  # type: ignore[arg-type]
+    mean = np.mean(curves, axis=0)
+    return int(np.argmin(mean)) + 1, [float(x) for x in mean]
 
 
 def train(args: Args) -> TrainResult:
@@ -133,14 +170,17 @@ def train(args: Args) -> TrainResult:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
-    observations, labels = collect(args)
+    observations, labels, groups = collect(args)
     if not observations:
         raise ValueError("imitation: no training drives collected (timesteps or train_seeds empty?)")
     k, f = observations[0]["candidates"].shape
+    drives = as_tensors(observations, labels)
+    epochs, held_curve = select_epochs(drives, groups, args)
+    torch.manual_seed(args.seed)
     scorer = CandidateScorer(f, observations[0]["state"].shape[0], args.hidden)
     logger = make_logger(args)
     try:
-        losses = fit(scorer, observations, labels, args, logger)
+        losses, _ = fit(scorer, drives, args, epochs, logger)
     finally:
         logger.close()
     scorer.eval()
@@ -149,5 +189,6 @@ def train(args: Args) -> TrainResult:
     n_valid = sum(int((o["valid"] > 0.5).sum()) for o in observations)
     real = sum(int(lab.sum()) for lab in labels) / max(n_valid, 1)
     sidecar = write_sidecar(out, args.record("model.pt", int(k), scorer=scorer.config, drives=len(observations),
-                                             candidates=n_valid, real_share=real, final_loss=losses[-1]))  # fmt: skip
+                                             candidates=n_valid, real_share=real, final_loss=losses[-1],
+                                             epochs_selected=epochs, held_out_loss=held_curve))  # fmt: skip
     return TrainResult(out / "model.pt", sidecar, [])

@@ -266,10 +266,29 @@ def test_imitation_fits_the_oracle_on_toy_drives_and_generalises_to_unseen_ones(
     scorer = CandidateScorer(obs[0]["candidates"].shape[1], obs[0]["state"].shape[0])
     args = train_imitation.Args(epochs=200, progress_bar=False, tensorboard=False)
     torch.manual_seed(0)
-    losses = train_imitation.fit(scorer, obs, labels, args, configure(str(tmp_path), ["csv"]))
-    assert losses[-1] < 0.5 * losses[0]
+    held_obs, held_labels = drives(range(500, 520))
+    losses, held = train_imitation.fit(scorer, train_imitation.as_tensors(obs, labels), args, 200,
+                                       configure(str(tmp_path), ["csv"]),
+                                       held_out=train_imitation.as_tensors(held_obs, held_labels))  # fmt: skip
+    assert losses[-1] < 0.5 * losses[0] and len(held) == 200 and held[-1] < 0.5 * held[0]
     agent = ScorerAgent(scorer.eval())
     test_obs, test_labels = drives(range(1000, 1100))
     hits = [(agent.act(o)[:-1][o["valid"] > 0.5] == lab[o["valid"] > 0.5]).mean() for o, lab in zip(test_obs, test_labels)]
     assert np.mean(hits) > 0.95
     assert all(agent.act(o)[-1] == 1 for o in test_obs[:5])  # the oracle's filter bit
+
+
+def test_imitation_picks_its_epochs_leaving_one_training_seed_out():
+    from agents import train_imitation
+
+    env, obs, labels, groups = ToyAdmissionEnv(max_candidates=K), [], [], []
+    for s in range(30):
+        obs.append(env.reset(seed=s)[0])
+        labels.append(env.candidate_truth() & (obs[-1]["valid"] > 0.5))
+        groups.append(s % 3)  # three "training seeds"
+    drives = train_imitation.as_tensors(obs, labels)
+    args = train_imitation.Args(epochs=60, progress_bar=False, tensorboard=False)
+    epochs, curve = train_imitation.select_epochs(drives, np.array(groups), args)
+    assert len(curve) == 60 and 1 <= epochs <= 60 and curve[epochs - 1] == min(curve)
+    assert curve[-1] < curve[0]  # the toy's rule carries over to a held-out seed
+    assert train_imitation.select_epochs(drives, np.zeros(30, int), args) == (60, [])  # one seed: nothing to hold out
