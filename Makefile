@@ -13,13 +13,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev,rl,ray]'
 	touch $(STAMP)
 
-# The main job: a quick comparison of admission policies on the living room (LR-1, LR-2, seed 0).
-DEMO_AGENTS ?= paper,generic-only,confidence,oracle
+# The main job: a quick comparison of admission policies on the living room (LR-1, LR-2, seed 0),
+# the shipped learned agents among them (their fold 0 never trained on seed 0).
+DEMO_AGENTS ?= paper,generic-only,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv
 demo: $(STAMP)
 	$(VENV)/bin/lcd compare --preset quick --datasets LR-1,LR-2 --seeds 0 --agents $(DEMO_AGENTS) \
 		--episode-threads 2 --cache runs/cache --out runs/demo
-	@echo "The full comparison (8 datasets x 3 seeds, about 40 min here with cached generation-1 detectors):"
-	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --episode-threads 2 --cache runs/cache --out runs/compare"
+	@echo "The full comparison (8 datasets x 3 seeds, about 55 min here with cached generation-1 detectors):"
+	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --rounds 1 --episode-threads 2 --cache runs/cache --out runs/compare \\"
+	@echo "      --agents paper,paper-no-filter,generic-only,random,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv"
 
 # The shipped learned agents, one fold per held-out seed (0, 1, 2), each trained on LCD-v0 (quick, 1 drive
 # per episode, every workspace kind) over the two other seeds: REINFORCE with leave-one-out replays, and
