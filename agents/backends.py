@@ -1,7 +1,7 @@
 """Where a comparison's episodes run: in this process, a local process pool, or Ray.
 
 Every backend runs the same function, :func:`run_episode_spec`, on one
-(agent, dataset, seed) episode with a fixed torch thread count, so the same
+(agent, dataset, seed) episode with a fixed torch and OpenCV thread count, so the same
 seeds give the same numbers on every backend (the generation-1 cache key holds
 the thread count too). Results come back to the driver, which writes each one
 as it arrives (``agents.compare``): an interrupted comparison resumes.
@@ -53,11 +53,19 @@ class Backend:
 
 
 def _set_threads(threads: int) -> None:
+    """Hold an episode to ``threads`` CPU threads: torch's pool and OpenCV's (alignment, warps).
+
+    OpenCV's own pool defaults to every core; left alone, a "1-thread" episode
+    used 1.3 cores (6.5 s CPU in 5.6 s wall for four tiny episodes, 4.9 s in
+    4.9 s with one OpenCV thread, same records), which starves parallel workers.
+    """
+    import cv2
     import torch
 
     os.environ["OMP_NUM_THREADS"] = str(threads)  # for any child this episode starts
     if torch.get_num_threads() != threads:
         torch.set_num_threads(threads)
+    cv2.setNumThreads(threads)
 
 
 def _make_env(dataset: str, env_kwargs: dict[str, Any]) -> Any:

@@ -18,23 +18,19 @@ from lcd_env.registration import ENV_IDS, register_envs
 register_envs()
 
 
-def _warn_in_forked_child() -> None:
-    import warnings
+def _mark_forked_child() -> None:
+    """After a fork: remember it if the parent had run the detector; the env warns on its first reset.
 
+    Warning at the fork itself would be a false alarm for the many children that
+    exec another program at once (Ray's and subprocess's helpers among them).
+    """
     from lcd_env import env as _env
 
-    if not _env.torch_ran_here:
-        return
-    warnings.warn(
-        "lcd_env: this process was forked; torch's CPU thread pool does not survive fork and a forked "
-        "LCD env can hang in its first torch call. Start vector-env workers with 'forkserver' or 'spawn' "
-        "(gym.make_vec(..., vector_kwargs={'context': 'forkserver'}); SubprocVecEnv's default).",
-        RuntimeWarning,
-        stacklevel=1,
-    )
+    if _env.torch_ran_here:
+        _env.forked_after_torch = True
 
 
-os.register_at_fork(after_in_child=_warn_in_forked_child)
+os.register_at_fork(after_in_child=_mark_forked_child)
 
 __all__ = [
     "ENV_IDS",
