@@ -53,7 +53,6 @@ class FeatureCache:
         if len(levels_nhwc) != 5 or len({len(t) for t in levels_nhwc}) != 1:
             raise ValueError("FeatureCache needs 5 level tensors with one pair count")
         self.levels = levels_nhwc  # each (N, H_i, W_i, C_i)
-        self._buffers: list[torch.Tensor] = []  # gather(reuse=True) writes its batches here
 
     @staticmethod
     def build(model: CSCDNet, pairs: PairBatch, batch_size: int, dtype: str) -> FeatureCache:
@@ -82,19 +81,7 @@ class FeatureCache:
         """Total bytes held."""
         return sum(t.numel() * t.element_size() for t in self.levels)
 
-    def gather(self, index: np.ndarray, reuse: bool = False) -> Features:
-        """Float32 features of the pairs ``index`` (an int array), in that order.
-
-        ``reuse``: write into buffers kept from the last call of the same batch
-        size (no allocation, no page faults per step); the result is then only
-        valid until the next ``gather(reuse=True)``: a training step's backward
-        must be done by then.
-        """
+    def gather(self, index: np.ndarray) -> Features:
+        """Float32 features of the pairs ``index`` (an int array), in that order."""
         idx = torch.as_tensor(index, dtype=torch.long, device=self.levels[0].device)
-        if not reuse:
-            return [t.index_select(0, idx).float().permute(0, 3, 1, 2) for t in self.levels]
-        if not self._buffers or self._buffers[0].shape[0] != len(idx):
-            self._buffers = [t.new_empty((len(idx), *t.shape[1:])) for t in self.levels]
-        for t, buf in zip(self.levels, self._buffers, strict=True):
-            torch.index_select(t, 0, idx, out=buf)
-        return [buf.float().permute(0, 3, 1, 2) for buf in self._buffers]
+        return [t.index_select(0, idx).float().permute(0, 3, 1, 2) for t in self.levels]

@@ -108,17 +108,13 @@ def _optimise(
     step_loss: Callable[[int], torch.Tensor],
     desc: str,
     progress: bool,
-    foreach: bool | None = None,
 ) -> None:
     """Adam over ``params`` for ``iterations`` steps of ``step_loss(iteration)``.
-
-    ``foreach``: Adam's multi-tensor implementation (one call per operation for
-    all parameters; on CPU the same values as the per-parameter loop).
 
     Raises:
         FloatingPointError: a loss is NaN or infinite (training stops before that step).
     """
-    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, foreach=foreach)
+    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     bar = tqdm(range(iterations), desc=desc, disable=not progress, leave=False)
     point = "train.gen1" if desc == "gen-1" else "train.retrain"
     for it in bar:
@@ -250,7 +246,7 @@ def retrain_decoder(
     def step(it: int) -> torch.Tensor:
         idx = index[it]
         if cache is not None:
-            feats = cache.gather(idx, reuse=True)  # the previous step's backward is done
+            feats = cache.gather(idx)
         else:
             with torch.no_grad():
                 ref = images_to_tensor(pairs.ref[idx], dev)
@@ -261,7 +257,7 @@ def retrain_decoder(
 
     params = [p for p in model.decoder.parameters()]
     with _seeded_torch(child_seed(seed, "detect", "retrain", "torch"), dev):
-        _optimise(params, config, config.retrain_iterations, step, "retrain", progress, foreach=True)
+        _optimise(params, config, config.retrain_iterations, step, "retrain", progress)
     _check_finite(model, config, "retrain", config.retrain_iterations)
     return model.eval()
 

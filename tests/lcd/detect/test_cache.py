@@ -33,31 +33,3 @@ def test_batch_indices_are_epochs_and_seeded() -> None:
     assert sorted(a.ravel()[:5]) == [0, 1, 2, 3, 4]  # first epoch is a permutation
     assert np.array_equal(a, batch_indices(child_rng(0, "b"), 5, 3, 4))
     assert batch_indices(child_rng(0, "b"), 2, 4, 1).shape == (1, 4)  # fewer pairs than batch
-
-
-def test_gather_into_reused_buffers_gives_the_same_features(trained_tiny: CSCDNet, tiny_cfg: DetectorConfig):
-    pairs = toy_pairs(child_rng(0, "cache"), 6, tiny_cfg.height, tiny_cfg.width)
-    for dtype in ("float32", "float16"):
-        cache = FeatureCache.build(trained_tiny, pairs, batch_size=4, dtype=dtype)
-        for idx in (np.array([5, 1, 1]), np.array([0, 2, 4]), np.array([3, 3])):  # a new size: new buffers
-            fresh, reused = cache.gather(idx), cache.gather(idx, reuse=True)
-            for a, b in zip(fresh, reused, strict=True):
-                assert b.dtype == torch.float32 and a.stride() == b.stride() and torch.equal(a, b)
-
-
-def test_foreach_adam_gives_the_weights_of_the_per_parameter_loop(tiny_cfg: DetectorConfig):
-    """Retraining's multi-tensor Adam changes speed, not values (bit for bit on CPU)."""
-    from lcd.detect.train import _optimise
-
-    weights = []
-    for foreach in (False, True):
-        torch.manual_seed(0)
-        net = CSCDNet(tiny_cfg).decoder
-        feats = [torch.randn(2, c, 3, 4) for c in CSCDNet(tiny_cfg).feature_channels]
-
-        def loss(it: int, net=net, feats=feats) -> torch.Tensor:
-            return net([f * (1 + it) for f in feats]).square().mean()
-
-        _optimise(list(net.parameters()), tiny_cfg, 5, loss, "retrain", False, foreach=foreach)
-        weights.append([p.detach().clone() for p in net.parameters()])
-    assert all(torch.equal(a, b) for a, b in zip(*weights, strict=True))
