@@ -86,7 +86,10 @@ def fold_models(path: str | Path) -> list[Path] | None:
         return None
     folds = sorted(d for d in p.iterdir() if (d / "model.json").is_file())
     if not folds:
-        raise ValueError(f"{p}: neither a saved model (no model.json) nor a set of folds (no */model.json)")
+        raise ValueError(
+            f"{p}: neither a saved model (no model.json) nor a set of folds (no */model.json); "
+            "a learned agent is saved by `lcd train`"
+        )
     return folds
 
 

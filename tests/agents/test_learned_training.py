@@ -121,8 +121,11 @@ def test_load_agent_falls_back_to_baselines_and_refuses_non_models(tmp_path):
     with pytest.raises(ValueError, match="not an lcd agent sidecar"):
         load_agent(str(tmp_path))
     (tmp_path / "empty").mkdir()
-    with pytest.raises(ValueError, match="no sidecar"):
+    with pytest.raises(ValueError, match="neither a saved model .* saved by `lcd train`"):
         load_agent(str(tmp_path / "empty"))
+    (tmp_path / "file.zip").write_text("x")
+    with pytest.raises(ValueError, match="no sidecar"):
+        load_agent(str(tmp_path / "file.zip"))
     with pytest.raises(ValueError, match="unknown agent"):
         load_agent("no-such-agent-or-path")
 
