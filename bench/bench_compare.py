@@ -1,6 +1,7 @@
 """Comparison-runner throughput: episodes per minute with 1 and 2 workers, local process pool and Ray.
 
-    python bench/bench_compare.py                       # tiny preset, 32 episodes per configuration
+    python bench/bench_compare.py                       # 32 tiny episodes of 300 retraining steps, 2 rounds
+    python bench/bench_compare.py --retrain-iterations 30 --repeats 3   # the tiny preset's own, short episodes
     python bench/bench_compare.py --episodes 16 --backends pool
 
 One grid of (agent, dataset, seed) episodes on LCD-Tiny-v0, one torch thread
@@ -72,18 +73,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=32, help="more amortise the workers' start-up")
     ap.add_argument("--backends", nargs="+", default=["pool", "ray"], choices=("pool", "ray"))
-    ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds; the medians are reported")
+    ap.add_argument("--repeats", type=int, default=2, help="interleaved rounds; the medians are reported")
+    ap.add_argument("--retrain-iterations", type=int, default=300,
+                    help="decoder steps per retraining: 300 (a quick generation's count) gives 3-4 s episodes, "
+                         "mostly compute as a quick episode is; 30 (the tiny preset's) gives ~1.3 s episodes that "
+                         "the per-episode set-up dominates")  # fmt: skip
     args = ap.parse_args()
     specs = grid(args.episodes)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        kw = {"id": "LCD-Tiny-v0", "cache_dir": str(root / "cache"), "rounds": 1, "lifelong": FAST}
+        lifelong = {**FAST, "retrain_iterations": args.retrain_iterations}
+        kw = {"id": "LCD-Tiny-v0", "cache_dir": str(root / "cache"), "rounds": 1, "lifelong": lifelong}
         t0 = time.perf_counter()
         warm = {(s.dataset, s.seed): EpisodeSpec("generic-only", s.dataset, s.seed) for s in specs}
         run_specs(list(warm.values()), root / "warm", kw, progress=False)
         print(f"generation-1 cache warmed: {time.perf_counter() - t0:.1f} s ({len(warm)} episodes)")
         base_s, base = timed(specs, root / "inprocess", kw, Backend("inprocess"))
-        print(f"{len(specs)} episodes, LCD-Tiny-v0, 1 torch and OpenCV thread each; {args.repeats} interleaved rounds")
+        print(f"{len(specs)} episodes, LCD-Tiny-v0 (lifelong {lifelong}), 1 torch and OpenCV thread each; "
+              f"{args.repeats} interleaved rounds")  # fmt: skip
         print(f"inprocess   1 worker : {base_s:6.1f} s  {60 * len(specs) / base_s:6.2f} episodes/min")
         if "ray" in args.backends:
             import ray
@@ -94,8 +101,12 @@ def main() -> None:
         per_min: dict[tuple[str, int], list[float]] = {}
         scaling: list[float] = []
         ctx = multiprocessing.get_context("spawn")
-        busy = ctx.Pool(2, initializer=os.environ.__setitem__, initargs=("OPENBLAS_NUM_THREADS", "1"))
+        saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+        os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")  # single-threaded copies
+        busy = ctx.Pool(2)
         busy.map(_busy, [0, 0])  # the workers start before the clock
+        for k, v in saved.items():  # the episodes' workers start with this process's settings
+            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
         try:
             for r in range(args.repeats):  # pool 1, pool 2, ray 1, ray 2, then again: load bursts hit all alike
                 scaling.append(machine_scaling(busy))
