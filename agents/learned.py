@@ -129,13 +129,13 @@ class LearnedAgent:
         self.meta, self.model, self.env = meta, model, env
         self.name = str(meta["agent"])
         self.train_seeds: list[int] | None = meta.get("train_seeds")
-        self.algo = LEARNED[self.name][0]
+        self.algo, self.policy = LEARNED[self.name]
 
     def reset(self, seed: int | None = None) -> None:
         pass
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        if self.algo in ("REINFORCE", "BC"):
+        if self.policy == "scorer":  # REINFORCE's or imitation's CandidateScorer
             return self.model.act(observation, deterministic=True)
         if self.algo == "MaskablePPO":
             if self.env is None:
@@ -162,8 +162,8 @@ def load_learned(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Lear
     """The agent saved at ``path`` (its folder, model file or sidecar)."""
     meta, model_file = read_sidecar(path)
     _check_spaces(meta, env)
-    algo = LEARNED[meta["agent"]][0]
-    if algo in ("REINFORCE", "BC"):
+    algo, policy = LEARNED[meta["agent"]]
+    if policy == "scorer":
         from agents.train_reinforce import ScorerAgent
 
         model: Any = ScorerAgent.load(model_file, meta)
@@ -187,10 +187,12 @@ def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: in
     """
     if not Path(path_or_name).exists():
         return make_baseline(path_or_name, env)
+    folds = fold_models(path_or_name)
     if seed is None:
-        if fold_models(path_or_name) is not None:
+        if folds is not None:
             raise ValueError(f"{path_or_name} is a set of folds: pass the episode seed to pick its fold")
         return load_learned(path_or_name, env)
     agent = load_learned(model_for_seed(path_or_name, seed), env)
-    agent.name = str(path_or_name) if fold_models(path_or_name) is not None else agent.name
+    if folds is not None:
+        agent.name = str(path_or_name)
     return agent

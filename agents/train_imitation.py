@@ -51,6 +51,11 @@ class Args(CommonArgs):
     hidden: int = 64
     """width of the scorer"""
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.epochs < 1:
+            raise ValueError(f"epochs must be >= 1, got {self.epochs}")
+
 
 def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
     """(seed, reset options) of every training episode: each training seed x workspace kind x group."""

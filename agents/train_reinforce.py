@@ -62,6 +62,12 @@ class Args(CommonArgs):
     checkpoint_freq: int = 512
     """timesteps between checkpoints under OUT/checkpoints (0: none)"""
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("episodes_per_update", "samples_per_seed"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
 
 @dataclass
 class Rollout:
@@ -217,7 +223,7 @@ def train(args: Args) -> TrainResult:
                         baseline[t] = m * b + (1 - m) * float(g)
                         v = spread.get(t, 0.0)
                     advantage = raw / (np.sqrt(v) + 1e-6) if v > 0 else 0.0
-                    spread[t] = m * spread.get(t, 0.0) + (1 - m) * raw**2 if t in spread else (1 - m) * raw**2
+                    spread[t] = m * spread.get(t, 0.0) + (1 - m) * raw**2
                     loss = loss - advantage * lp - args.entropy_coef * ent + args.bound_coef * bound
                 losses.append(loss / len(roll.rewards))
             group = []

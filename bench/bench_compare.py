@@ -106,7 +106,10 @@ def main() -> None:
         busy = ctx.Pool(2)
         busy.map(_busy, [0, 0])  # the workers start before the clock
         for k, v in saved.items():  # the episodes' workers start with this process's settings
-            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+            if v is None:
+                del os.environ[k]
+            else:
+                os.environ[k] = v
         try:
             for r in range(args.repeats):  # pool 1, pool 2, ray 1, ray 2, then again: load bursts hit all alike
                 scaling.append(machine_scaling(busy))

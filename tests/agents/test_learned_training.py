@@ -295,3 +295,14 @@ def test_imitation_picks_its_epochs_leaving_one_training_seed_out():
     assert len(curve) == 60 and 1 <= epochs <= 60 and curve[epochs - 1] == min(curve)
     assert curve[-1] < curve[0]  # the toy's rule carries over to a held-out seed
     assert train_imitation.select_epochs(drives, np.zeros(30, int), args) == (60, [])  # one seed: nothing to hold out
+
+
+def test_reinforce_and_imitation_args_refuse_counts_below_one():
+    from agents import train_imitation
+
+    with pytest.raises(ValueError, match="samples_per_seed must be >= 1"):
+        train_reinforce.Args(samples_per_seed=0)
+    with pytest.raises(ValueError, match="episodes_per_update must be >= 1"):
+        train_reinforce.Args(episodes_per_update=0)
+    with pytest.raises(ValueError, match="epochs must be >= 1"):
+        train_imitation.Args(epochs=0)
