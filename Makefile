@@ -18,9 +18,9 @@ $(STAMP): pyproject.toml
 DEMO_AGENTS ?= paper,generic-only,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv
 demo: $(STAMP)
 	$(VENV)/bin/lcd compare --preset quick --datasets LR-1,LR-2 --seeds 0 --agents $(DEMO_AGENTS) \
-		--episode-threads 2 --cache runs/cache --out runs/demo
-	@echo "The full comparison (8 datasets x 3 seeds, about 55 min here with cached generation-1 detectors):"
-	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --rounds 1 --episode-threads 2 --cache runs/cache --out runs/compare \\"
+		--episode-threads 1 --cache runs/cache --out runs/demo
+	@echo "The full comparison (8 datasets x 3 seeds, 2 episodes at a time; about 30 min here with cached generation-1 detectors):"
+	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --rounds 1 --backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/compare \\"
 	@echo "      --agents paper,paper-no-filter,generic-only,random,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv"
 
 # The shipped learned agents, one fold per held-out seed (0, 1, 2), each trained on LCD-v0 (quick, 1 drive
@@ -30,13 +30,13 @@ MODELS := agents/models/reinforce-cv
 learned-agents: $(STAMP)
 	for k in 0 1 2; do \
 		train=$$(echo 0 1 2 | tr ' ' '\n' | grep -v $$k | paste -sd,); \
-		$(VENV)/bin/lcd train --agent reinforce --timesteps 32 --preset quick --workspace random \
+		$(VENV)/bin/lcd --threads 1 train --agent reinforce --timesteps 32 --preset quick --workspace random \
 			--train-seeds $$train --eval-seeds $$k --rounds 1 --samples-per-seed 2 --episodes-per-update 2 \
 			--learning-rate 0.01 --eval-freq 0 --checkpoint-freq 0 --cache-dir runs/cache \
 			--out runs/agents/reinforce-cv/fold$$k --no-progress-bar || exit 1; \
 		mkdir -p $(MODELS)/fold$$k; \
 		cp runs/agents/reinforce-cv/fold$$k/model.pt runs/agents/reinforce-cv/fold$$k/model.json $(MODELS)/fold$$k/; \
-		$(VENV)/bin/lcd train --agent imitation --preset quick --workspace random \
+		$(VENV)/bin/lcd --threads 1 train --agent imitation --preset quick --workspace random \
 			--train-seeds $$train --eval-seeds $$k --rounds 1 --cache-dir runs/cache \
 			--out runs/agents/imitation-cv/fold$$k --no-progress-bar || exit 1; \
 		mkdir -p agents/models/imitation-cv/fold$$k; \

@@ -27,6 +27,7 @@ __all__ = [
 ]
 
 _LOSSES = ("bce_dice", "focal")
+_DECODER_FINE = ("convs", "corr_readout")
 _CACHE_DTYPES = ("float16", "float32")
 
 
@@ -45,6 +46,10 @@ class DetectorConfig:
     corr_fine_stride: int = 2  # feature pixels at 1/2 resolution
     decoder_widths: tuple[int, ...] = (16, 8, 8, 8, 8)  # channels at 1/32, 1/16, 1/8, 1/4, 1/2
     decoder_depth: int = 1  # 3x3 conv + BN + ReLU layers per decoder level
+    # the 1/2 level: "convs" as every other level (both branches and the fine correlation,
+    # decoder_depth 3x3 convs at decoder_widths[-1]); "corr_readout": a linear 1x1 read-out
+    # of the fine correlation alone, added to the upsampled 1/4 logit (see lcd/detect/cscd.py)
+    decoder_fine: str = "convs"
     loss: str = "bce_dice"  # "bce_dice" or "focal"
     bce_pos_weight: float = 5.0  # weight of change pixels in the BCE term (bce_dice)
     dice_weight: float = 1.0  # weight of the soft-Dice term relative to BCE (bce_dice)
@@ -90,13 +95,22 @@ class DetectorConfig:
             raise ValueError(f"unknown loss {self.loss!r}; valid: {', '.join(_LOSSES)}")
         if not 0.0 <= self.focal_alpha <= 1.0:
             raise ValueError(f"focal_alpha must be in [0, 1], got {self.focal_alpha}")
+        if self.decoder_fine not in _DECODER_FINE:
+            raise ValueError(f"unknown decoder_fine {self.decoder_fine!r}; valid: {', '.join(_DECODER_FINE)}")
         if self.cache_dtype not in _CACHE_DTYPES:
             raise ValueError(f"unknown cache_dtype {self.cache_dtype!r}; valid: {_CACHE_DTYPES}")
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready dict (tuples become lists)."""
+        """Plain JSON-ready dict (tuples become lists).
+
+        ``decoder_fine`` is left out while "convs", so configs (and the hashes and
+        checkpoints made of them) from before that field keep their identity.
+        """
         items = dataclasses.asdict(self).items()
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in items}
+        out = {k: list(v) if isinstance(v, tuple) else v for k, v in items}
+        if out["decoder_fine"] == "convs":
+            del out["decoder_fine"]
+        return out
 
     @staticmethod
     def from_dict(data: dict[str, Any]) -> DetectorConfig:
@@ -110,6 +124,7 @@ class DetectorConfig:
 
 
 PRESETS: dict[str, DetectorConfig] = {
+    # the tests' preset keeps the "convs" fine level: at 100 steps it is what finds candidates
     "tiny": DetectorConfig(),
     "quick": DetectorConfig(
         preset="quick",
@@ -121,8 +136,10 @@ PRESETS: dict[str, DetectorConfig] = {
         corr_coarse_stride=1,
         corr_fine_max_disp=4,
         corr_fine_stride=2,
-        decoder_widths=(32, 16, 8, 8, 4),
+        decoder_widths=(32, 16, 8, 8, 4),  # the last unused: the 1/2 level is a read-out
         decoder_depth=1,
+        # a 4-wide ReLU level at 1/2 died on some rooms, and cost half of each retraining step
+        decoder_fine="corr_readout",
         lr=1e-3,
         batch_size=16,
         gen1_iterations=1000,
@@ -160,6 +177,7 @@ ARCHITECTURE_FIELDS: tuple[str, ...] = (
     "corr_fine_stride",
     "decoder_widths",
     "decoder_depth",
+    "decoder_fine",
 )
 """Fields that shape the network and its input; the others only steer training."""
 

@@ -7,10 +7,20 @@
                                   corr(r0, l0) at 1/2, corr(r2, l2) at 1/8 (LeakyReLU 0.1)
 
     features = [s2 = r0|l0|corr_fine, s4 = r1|l1, s8 = r2|l2|corr_coarse, s16 = r3|l3, s32 = r4|l4]
+    (s2 = corr_fine alone with decoder_fine="corr_readout", below)
 
     decoder (U-Net, coarse to fine): at each level a 1x1 lateral conv of the skip,
     concatenated with the upsampled coarser output, then 3x3 conv+BN+ReLU (x depth);
     1x1 classifier at 1/2 resolution, bilinear upsampling of the logit to (H, W).
+
+    decoder_fine="corr_readout" (the quick preset): s2 = corr_fine alone,
+    and the 1/2 level has no convs: the classifier runs at 1/4, its logit is
+    upsampled to 1/2 and a linear 1x1 read-out of the fine correlation is added.
+    The branches' own 1/2 maps feed the fine correlation but are not kept, so
+    the retraining cache holds 25 channels at 1/2 instead of 89 (quick), and no
+    ReLU channel sits between the finest evidence and the logit: the 4-wide
+    "convs" level of the quick preset lost its one change channel on some
+    rooms (every output under 0.5; docs/detector.md).
 
 As in CSCD-Net (Sakurada et al., ``cscdnet.py``) the two encoder branches have
 separate weights (``enc1_*`` / ``enc2_*`` there, both initialised from the same
@@ -72,25 +82,43 @@ class DecoderLevel(nn.Module):
 
 
 class UNetDecoder(nn.Module):
-    """Coarse-to-fine decoder over features ``[s2, s4, s8, s16, s32]`` to a 1/2-res logit."""
+    """Coarse-to-fine decoder over features ``[s2, s4, s8, s16, s32]`` to a 1/2-res logit.
 
-    def __init__(self, skip_channels: tuple[int, ...], widths: tuple[int, ...], depth: int) -> None:
+    ``fine_readout=True``: the 1/2 level is a linear read-out of its skip added
+    to the upsampled 1/4 logit (see the module docstring; ``widths[-1]`` unused).
+    """
+
+    def __init__(
+        self,
+        skip_channels: tuple[int, ...],
+        widths: tuple[int, ...],
+        depth: int,
+        fine_readout: bool = False,
+    ) -> None:
         super().__init__()
         if len(skip_channels) != len(widths):
             raise ValueError(f"{len(skip_channels)} skip levels but {len(widths)} decoder widths")
         coarse_first = list(reversed(skip_channels))
+        conv_levels = len(widths) - 1 if fine_readout else len(widths)
         levels, prev = [], 0
-        for skip, width in zip(coarse_first, widths, strict=True):
+        for skip, width in zip(coarse_first[:conv_levels], widths[:conv_levels], strict=True):
             levels.append(DecoderLevel(skip, prev, width, depth))
             prev = width
-        self.levels = nn.ModuleList(levels)  # coarse (1/32) to fine (1/2)
+        self.levels = nn.ModuleList(levels)  # coarse (1/32) to fine (1/2, or 1/4 before a read-out)
         self.classifier = nn.Conv2d(prev, 1, 1)
+        # a 1x1 conv to one channel, as a matrix product over the channels-last skip (faster on CPU)
+        self.fine_readout = nn.Linear(coarse_first[-1], 1, bias=False) if fine_readout else None
 
     def forward(self, features: Features) -> torch.Tensor:
         x = None
-        for level, skip in zip(self.levels, reversed(features), strict=True):
+        for level, skip in zip(self.levels, reversed(features)):  # with a read-out the finest is left
             x = level(skip, x)
-        return self.classifier(x)  # (B, 1, H/2, W/2)
+        logit = self.classifier(x)
+        if self.fine_readout is None:
+            return logit  # (B, 1, H/2, W/2)
+        fine = features[0]  # (B, C, H/2, W/2)
+        up = F.interpolate(logit, size=fine.shape[-2:], mode="bilinear", align_corners=False)
+        return up + self.fine_readout(fine.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)  # (B, 1, H/2, W/2)
 
 
 class CSCDNet(nn.Module):
@@ -110,14 +138,17 @@ class CSCDNet(nn.Module):
         self.corr_fine = Correlation(cfg.corr_fine_max_disp, cfg.corr_fine_stride)  # at 1/2
         self.corr_coarse = Correlation(cfg.corr_coarse_max_disp, cfg.corr_coarse_stride)  # 1/8
         c = self.encoder_ref.out_channels
+        self._fine_readout = cfg.decoder_fine == "corr_readout"
         self.feature_channels: tuple[int, ...] = (
-            2 * c[0] + self.corr_fine.out_channels,
+            self.corr_fine.out_channels if self._fine_readout else 2 * c[0] + self.corr_fine.out_channels,
             2 * c[1],
             2 * c[2] + self.corr_coarse.out_channels,
             2 * c[3],
             2 * c[4],
         )
-        self.decoder = UNetDecoder(self.feature_channels, cfg.decoder_widths, cfg.decoder_depth)
+        self.decoder = UNetDecoder(
+            self.feature_channels, cfg.decoder_widths, cfg.decoder_depth, self._fine_readout
+        )
         mean = torch.tensor(_IMAGENET_MEAN).view(1, 3, 1, 1) * 255.0
         std = torch.tensor(_IMAGENET_STD).view(1, 3, 1, 1) * 255.0
         self.register_buffer("pixel_mean", mean, persistent=False)
@@ -150,7 +181,7 @@ class CSCDNet(nn.Module):
         cf = F.leaky_relu(self.corr_fine(r[0], v[0]), 0.1)  # (B, Df, H/2, W/2)
         cc = F.leaky_relu(self.corr_coarse(r[2], v[2]), 0.1)  # (B, Dc, H/8, W/8)
         feats = [
-            torch.cat([r[0], v[0], cf], dim=1),
+            cf if self._fine_readout else torch.cat([r[0], v[0], cf], dim=1),
             torch.cat([r[1], v[1]], dim=1),
             torch.cat([r[2], v[2], cc], dim=1),
             torch.cat([r[3], v[3]], dim=1),

@@ -167,18 +167,22 @@ def prism_mesh(radius: float, length: float, sides: int = 6) -> Mesh:
     pybullet tessellates its cylinders and capsules at four times the cost of a
     mesh this size, and at the simulator's resolutions a hexagon reads as round.
     """
+    verts, idx, normals, uvs = _prism_template(sides)
+    return (verts * np.array([length, radius, radius])).tolist(), list(idx), normals, uvs
+
+
+def _prism_template(sides: int) -> tuple[np.ndarray, list[int], list[list[float]], list[list[float]]]:
+    """The unit prism of ``sides`` sides, made once (vertices as an array; do not modify any of it)."""
     if sides < 3:
         raise ValueError(f"a prism needs at least 3 sides, got {sides}")
     if sides not in _PRISMS:
         v, i, n, uv = _unit_prism(sides)
         _PRISMS[sides] = (np.asarray(v), i, n, uv)
-    verts, idx, normals, uvs = _PRISMS[sides]
-    return (verts * np.array([length, radius, radius])).tolist(), list(idx), normals, uvs
+    return _PRISMS[sides]
 
 
 def _prism_unit(sides: int = 6) -> np.ndarray:
-    prism_mesh(1.0, 1.0, sides)  # fills the template cache
-    return _PRISMS[sides][0]
+    return _prism_template(sides)[0]
 
 
 _UNIT_VERTICES = {"box": lambda: _BOX_SIGNS, "prism": _prism_unit}

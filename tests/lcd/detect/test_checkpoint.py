@@ -74,3 +74,22 @@ def test_malicious_pickle_is_not_executed(tmp_path):
     with pytest.raises(ValueError):
         load_checkpoint(tmp_path / "plain.pkl")
     assert not os.path.exists(marker)
+
+
+def test_convs_decoder_round_trip_and_refusal_into_the_readout(tmp_path) -> None:
+    import dataclasses
+
+    import torch
+
+    from lcd.detect.config import detector_config
+    from lcd.detect.cscd import CSCDNet
+
+    tiny = dataclasses.replace(detector_config("tiny"), decoder_fine="corr_readout")
+    old = detector_config("tiny")  # "convs": saved as configs were before the field
+    path = tmp_path / "convs.pt"
+    torch.manual_seed(0)
+    save_checkpoint(path, CSCDNet(old), old)
+    model, cfg, _ = load_checkpoint(path, device="cpu")
+    assert cfg == old and model.decoder.fine_readout is None
+    with pytest.raises(ValueError, match="decoder_fine: file 'convs' vs expected 'corr_readout'"):
+        load_checkpoint(path, expected_config=tiny)

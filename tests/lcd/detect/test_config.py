@@ -53,3 +53,17 @@ def test_bad_values_raise(field: str, value: object, match: str) -> None:
 def test_from_dict_rejects_unknown_fields() -> None:
     with pytest.raises(ValueError, match="unknown DetectorConfig fields"):
         DetectorConfig.from_dict({"colour": 3})
+
+
+def test_decoder_fine_keeps_older_configs_identity() -> None:
+    # a config from before the field (no "decoder_fine" key) is the "convs" decoder, same hash
+    quick = detector_config("quick")
+    assert quick.decoder_fine == "corr_readout"
+    old = dataclasses.replace(quick, decoder_fine="convs")
+    data = old.to_dict()
+    assert "decoder_fine" not in data
+    assert DetectorConfig.from_dict(data) == old
+    assert config_hash(old) != config_hash(quick)
+    assert differing_fields(old, quick) == ["decoder_fine"]
+    with pytest.raises(ValueError, match="unknown decoder_fine 'wide'; valid: convs, corr_readout"):
+        dataclasses.replace(quick, decoder_fine="wide")

@@ -79,6 +79,8 @@ def test_retrain_rejects_other_architecture_and_huge_cache(
     pairs = toy_pairs(child_rng(4, "x"), 4, tiny_cfg.height, tiny_cfg.width)
     with pytest.raises(ValueError, match="decoder_depth"):
         retrain_decoder(trained_tiny, dataclasses.replace(tiny_cfg, decoder_depth=2), pairs, 0)
+    with pytest.raises(ValueError, match="decoder_fine"):
+        retrain_decoder(trained_tiny, dataclasses.replace(tiny_cfg, decoder_fine="corr_readout"), pairs, 0)
     with pytest.raises(ValueError, match="max_cache_bytes"):
         retrain_decoder(trained_tiny, tiny_cfg, pairs, 0, progress=False, max_cache_bytes=1000)
 
