@@ -24,6 +24,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 import lcd.lifelong.observe as observe_mod
 import lcd.lifelong.run as run_mod
@@ -82,7 +83,11 @@ def main() -> None:
     ap.add_argument("--resets", type=int, default=3, help="timed resets after the first")
     ap.add_argument("--steps", type=int, default=6, help="timed steps (episodes of --rounds drives)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=None,
+                    help="torch threads (default: torch's choice); the cached generation 1 must match")
     args = ap.parse_args()
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
 
     env_id = {"tiny": "LCD-Tiny-v0", "quick": "LCD-v0"}.get(args.preset, "LCD-v0")
     kwargs: dict[str, Any] = {
@@ -121,7 +126,8 @@ def main() -> None:
     env.close()
 
     med = statistics.median
-    print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds}")
+    print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
+          f"threads={torch.get_num_threads()}")
     print(f"first reset: {first:.2f} s (generation 1 {'from the cache' if cached else 'trained'})")
     print(
         f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})"
