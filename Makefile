@@ -19,7 +19,7 @@ DEMO_AGENTS ?= paper,generic-only,confidence,oracle,agents/models/reinforce-cv,a
 demo: $(STAMP)
 	$(VENV)/bin/lcd compare --preset quick --datasets LR-1,LR-2 --seeds 0 --agents $(DEMO_AGENTS) \
 		--episode-threads 1 --cache runs/cache --out runs/demo
-	@echo "The full comparison (8 datasets x 3 seeds, 2 episodes at a time; about 30 min here with cached generation-1 detectors):"
+	@echo "The full comparison (8 datasets x 3 seeds, 2 episodes at a time; about 35 min here with cached generation-1 detectors):"
 	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --rounds 1 --backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/compare \\"
 	@echo "      --agents paper,paper-no-filter,generic-only,random,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv"
 
