@@ -35,6 +35,14 @@ PLACEMENT_SPACING = 0.15  # metres: placements are checked against this route, w
 RENDER_CHUNK_PIXELS = (
     300_000  # frames are rendered in chunks of about this many pixels, then finished together
 )
+WORLD_REBUILD_DRIVES = 128
+"""Drives after which the pybullet world is built afresh (exactly the same scene).
+
+pybullet keeps every visual shape and texture it was given until its client
+disconnects, removed bodies' included: about 0.2 MiB per drive at the quick
+preset. Rebuilding the static world (15-45 ms) bounds that memory; the frames
+do not change (tests/sim/test_world_rebuild.py).
+"""
 _EXTRA = re.compile(r"^extra_(\d{3,})_g(1|2|12)$")
 _FIXED = {"reference": (), "group1": (1,), "group2": (2,), "val_group1": (1,), "val_group2": (2,)}
 
@@ -89,6 +97,7 @@ class Workspace:
         )
         self._placer = Placer(self.layout, self._visibility, self.cfg)
         self._world: World | None = None
+        self._drives_in_world = 0  # drives since the world was built
 
     @property
     def code(self) -> str:
@@ -115,7 +124,10 @@ class Workspace:
         ]
         light, sensor = sample_lighting(self.cfg, rngs["lighting"])
         poses = drive_poses(self.route, self.cfg, rngs["poses"])
+        if self._world is not None and self._drives_in_world >= WORLD_REBUILD_DRIVES:
+            self.close()  # frees what pybullet kept of earlier drives; the next line builds anew
         world = self.world
+        self._drives_in_world += 1
         for model in models:
             for tex_name, rgb in model.textures.items():
                 world.add_texture(tex_name, rgb)
@@ -206,6 +218,7 @@ class Workspace:
         if self._world is not None:
             self._world.close()
             self._world = None
+        self._drives_in_world = 0
 
     def __enter__(self) -> Workspace:
         return self
