@@ -5,15 +5,19 @@ Agents are baseline names (``agents.baselines``) or saved models (a path,
 seeds it trained on. Every (agent, dataset, seed) episode is persisted as JSON under
 ``OUT/episodes/<agent>/<dataset>/seed<k>.json`` as soon as it ends, so an
 interrupted comparison resumes where it stopped and a second invocation only
-reads. Episodes of one (dataset, seed) share one env (the drives are
+reads. Each record carries its provenance (env settings, threads, the learned
+model's file hashes); a record whose provenance differs from the current run's
+is refused, naming what changed. Episodes of one (dataset, seed) share one env (the drives are
 simulated once); every agent starts from the same generation-1 detector.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +41,51 @@ class EpisodeSpec:
     def path(self, out: Path) -> Path:
         safe = self.agent.replace(":", "_").replace("/", "_")
         return out / "episodes" / safe / self.dataset / f"seed{self.seed}.json"
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> dict[str, Any]:
+    """What an episode record's numbers depend on beyond (agent, dataset, seed).
+
+    The env settings (the cache folder aside: caches are keyed by content),
+    the torch threads per episode, and for a learned agent the SHA-256 of the
+    model file and sidecar that episode's seed uses. A record read back on
+    resume must match it, so a retrained model or other settings never reuse
+    stale episodes.
+    """
+    from agents.learned import model_for_seed, read_sidecar
+
+    prov: dict[str, Any] = {
+        "env": {k: v for k, v in sorted(env_kwargs.items()) if k != "cache_dir"},
+        "threads": threads,
+    }
+    if Path(spec.agent).exists():
+        meta, model_file = read_sidecar(model_for_seed(spec.agent, spec.seed))
+        side = model_file.parent / "model.json"
+        prov["model"] = {"model_file": _file_sha256(model_file), "model.json": _file_sha256(side)}
+    return json.loads(json.dumps(prov))  # JSON-native, as a record read back holds it
+
+
+def _check_provenance(path: Path, rec: dict[str, Any], want: dict[str, Any]) -> bool:
+    """True when ``rec`` carries ``want``; False when it carries none (an older record); ValueError else."""
+    got = rec.get("provenance")
+    if got is None:
+        return False
+    if got != want:
+        keys = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
+        diff = "; ".join(f"{k}: recorded {got.get(k)!r}, now {want.get(k)!r}" for k in keys)
+        raise ValueError(
+            f"{path}: this episode was recorded under other settings ({diff}); "
+            f"delete it to rerun, or write the comparison to another --out"
+        )
+    return True
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -64,22 +113,33 @@ def run_specs(
         if Path(spec.agent).exists():
             model_for_seed(spec.agent, spec.seed)
     records: dict[EpisodeSpec, dict[str, Any]] = {}
-    todo = []
+    provs = {spec: provenance(spec, env_kwargs, backend.threads) for spec in specs}
+    todo, unproven = [], []
     for spec in specs:
         path = spec.path(out)
         if path.exists():
             try:
-                records[spec] = json.loads(path.read_text())
+                rec = json.loads(path.read_text())
             except (UnicodeDecodeError, json.JSONDecodeError) as exc:
                 raise ValueError(
                     f"{path}: not a readable episode record ({exc}); delete it to rerun"
                 ) from None
+            if not _check_provenance(path, rec, provs[spec]):
+                unproven.append(path)
+            records[spec] = rec
         else:
             todo.append(spec)
+    if unproven:
+        warnings.warn(
+            f"{len(unproven)} episode records under {out} carry no provenance (written by an older lcd, "
+            f"e.g. {unproven[0]}): read as they are, not checked against the current settings",
+            stacklevel=2,
+        )
     bar = tqdm(total=len(todo), desc=f"episodes ({backend.name})", disable=not progress)
     plain = [(s.agent, s.dataset, s.seed) for s in todo]
     for (agent, dataset, seed), rec in run_backend(plain, env_kwargs, backend):
         spec = EpisodeSpec(agent, dataset, seed)
+        rec = {**rec, "provenance": provs[spec]}
         _write_json(spec.path(out), rec)
         records[spec] = rec
         bar.set_postfix_str(f"{agent} {dataset} seed {seed}")

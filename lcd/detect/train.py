@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import os
+import warnings
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -210,9 +211,10 @@ def retrain_decoder(
         seed: run seed; batches come from ``child_rng(seed, "detect", "retrain", "batches")``.
         use_cache: encode every pair once and train the decoder from the cache
             (at ``config.cache_dtype``), instead of running the encoder each step;
-            None: cache when ``len(pairs) <= batch_size * retrain_iterations``.
+            None: cache when ``len(pairs) <= batch_size * retrain_iterations`` and
+            the cache fits ``max_cache_bytes`` (else a RuntimeWarning says why not).
         progress: show a tqdm bar.
-        max_cache_bytes: refuse (ValueError) to build a bigger cache.
+        max_cache_bytes: the largest cache; ``use_cache=True`` beyond it is a ValueError.
 
     Returns:
         The retrained copy, encoder frozen, in eval mode.
@@ -233,10 +235,19 @@ def retrain_decoder(
     change, valid = masks_to_tensor(pairs.change, dev), masks_to_tensor(pairs.valid, dev)
     size = (config.height, config.width)
     cache = None
+    need = cache_bytes_per_pair(config) * len(pairs)
     if use_cache is None:
         use_cache = len(pairs) <= config.batch_size * config.retrain_iterations
+        if use_cache and need > max_cache_bytes:  # e.g. the paper preset: ~96 MiB per pair
+            warnings.warn(
+                f"retraining without the feature cache: {len(pairs)} pairs would need "
+                f"{need / 2**30:.2f} GiB > max_cache_bytes {max_cache_bytes / 2**30:.2f} GiB "
+                f"(the encoder runs every step instead; same result, slower)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            use_cache = False
     if use_cache:
-        need = cache_bytes_per_pair(config) * len(pairs)
         if need > max_cache_bytes:
             raise ValueError(
                 f"feature cache for {len(pairs)} pairs needs {need / 2**30:.2f} GiB > "

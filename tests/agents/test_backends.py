@@ -55,3 +55,44 @@ def test_an_interrupted_comparison_resumes_without_redoing_episodes(inprocess, k
 def test_bad_backend_settings_are_named(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Backend(**kwargs)
+
+
+def test_a_record_made_under_other_settings_is_refused_and_an_old_one_read_with_a_warning(
+    inprocess, kw, tmp_path
+):
+    import json
+
+    (rec,) = run_specs(GRID[:1], tmp_path, kw, progress=False)
+    assert rec["provenance"]["env"]["rounds"] == 1 and "cache_dir" not in rec["provenance"]["env"]
+    other = {**kw, "lifelong": {**FAST, "retrain_iterations": 5}}
+    with pytest.raises(ValueError, match=r"seed0\.json: this episode was recorded under other settings "
+                       r"\(env: recorded .*'retrain_iterations': 4.*now .*'retrain_iterations': 5"):
+        run_specs(GRID[:1], tmp_path, other, progress=False)
+    with pytest.raises(ValueError, match=r"threads: recorded 1, now 2"):
+        run_specs(GRID[:1], tmp_path, kw, progress=False, backend=Backend(threads=2))
+    path = GRID[0].path(tmp_path)
+    old = {k: v for k, v in json.loads(path.read_text()).items() if k != "provenance"}
+    path.write_text(json.dumps(old))
+    with pytest.warns(UserWarning, match="1 episode records .* carry no provenance"):
+        assert run_specs(GRID[:1], tmp_path, kw, progress=False) == [old]
+
+
+def test_provenance_names_the_learned_model_file_a_seed_uses(tmp_path):
+    import json
+
+    from agents.compare import provenance
+
+    for k, train in enumerate(([1, 2], [0, 2])):
+        fold = tmp_path / f"fold{k}"
+        fold.mkdir()
+        (fold / "model.pt").write_bytes(b"weights %d" % k)
+        (fold / "model.json").write_text(json.dumps(
+            {"format": "lcd.agent/1", "agent": "reinforce", "model_file": "model.pt", "train_seeds": train}))
+    kw = {"id": "LCD-v0", "cache_dir": "a", "rounds": 1}
+    p0 = provenance(EpisodeSpec(str(tmp_path), "LR-1", 0), kw, 1)
+    p1 = provenance(EpisodeSpec(str(tmp_path), "LR-1", 1), {**kw, "cache_dir": "b"}, 1)
+    assert p0["env"] == p1["env"] == {"id": "LCD-v0", "rounds": 1}
+    assert p0["model"] != p1["model"]  # seed 0 reads fold0, seed 1 fold1
+    (tmp_path / "fold0" / "model.pt").write_bytes(b"retrained")
+    assert provenance(EpisodeSpec(str(tmp_path), "LR-1", 0), kw, 1)["model"] != p0["model"]
+    assert "model" not in provenance(EpisodeSpec("paper", "LR-1", 0), kw, 1)

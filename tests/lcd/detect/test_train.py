@@ -82,7 +82,20 @@ def test_retrain_rejects_other_architecture_and_huge_cache(
     with pytest.raises(ValueError, match="decoder_fine"):
         retrain_decoder(trained_tiny, dataclasses.replace(tiny_cfg, decoder_fine="corr_readout"), pairs, 0)
     with pytest.raises(ValueError, match="max_cache_bytes"):
-        retrain_decoder(trained_tiny, tiny_cfg, pairs, 0, progress=False, max_cache_bytes=1000)
+        retrain_decoder(trained_tiny, tiny_cfg, pairs, 0, use_cache=True, progress=False, max_cache_bytes=1000)
+
+
+def test_default_retraining_falls_back_to_naive_when_the_cache_would_not_fit(
+    trained_tiny: CSCDNet, tiny_cfg: DetectorConfig
+) -> None:
+    """The paper preset's cache is ~96 MiB a pair: the default path trains without it, and says so."""
+    cfg = dataclasses.replace(tiny_cfg, retrain_iterations=3)
+    pairs = toy_pairs(child_rng(4, "x"), 4, cfg.height, cfg.width)
+    with pytest.warns(RuntimeWarning, match=r"without the feature cache: 4 pairs .* max_cache_bytes"):
+        fallback = retrain_decoder(trained_tiny, cfg, pairs, 0, progress=False, max_cache_bytes=1000)
+    naive = retrain_decoder(trained_tiny, cfg, pairs, 0, use_cache=False, progress=False)
+    for (k, va), vb in zip(fallback.state_dict().items(), naive.state_dict().values(), strict=True):
+        assert torch.equal(va, vb), k
 
 
 def test_non_finite_loss_stops_with_iteration(tiny_cfg: DetectorConfig, monkeypatch) -> None:
