@@ -43,7 +43,15 @@ def _prepare(
         valid = torch.ones_like(target, dtype=torch.bool)
     if valid.shape != target.shape:
         raise ValueError(f"valid {tuple(valid.shape)} must match target {tuple(target.shape)}")
-    return logits, target.to(logits.dtype), valid.to(logits.dtype)
+    return logits, _as_float(target, logits.dtype), _as_float(valid, logits.dtype)
+
+
+def _as_float(mask: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+    """``mask.to(dtype)``; a bool mask goes through a uint8 view (same 0/1 values; on CPU
+    torch's bool-to-float cast is about 8x slower than uint8-to-float)."""
+    if mask.dtype == torch.bool:
+        mask = mask.view(torch.uint8)
+    return mask.to(dtype)
 
 
 def bce_dice_loss(

@@ -51,3 +51,18 @@ def test_small_object_right_beats_wrong() -> None:
 def test_shape_mismatch_raises() -> None:
     with pytest.raises(ValueError, match="must match"):
         bce_dice_loss(torch.zeros(1, 1, 4, 4), torch.zeros(1, 4, 5, dtype=torch.bool))
+
+
+def test_bool_masks_give_the_loss_of_their_float_masks_bit_for_bit():
+    g = torch.Generator().manual_seed(0)
+    logits = torch.randn(3, 1, 9, 11, generator=g, requires_grad=True)
+    target = torch.rand(3, 9, 11, generator=g) > 0.8
+    valid = torch.rand(3, 9, 11, generator=g) > 0.1
+    a = bce_dice_loss(logits, target, valid)
+    (ga,) = torch.autograd.grad(a, logits)
+    b = bce_dice_loss(logits, target.float(), valid.float())
+    (gb,) = torch.autograd.grad(b, logits)
+    assert torch.equal(a, b) and torch.equal(ga, gb)
+    t = target[:, ::2]  # a strided bool view
+    assert torch.equal(bce_dice_loss(logits[:, :, ::2], t, valid[:, ::2]),
+                       bce_dice_loss(logits[:, :, ::2], t.float(), valid[:, ::2].float()))
