@@ -67,7 +67,7 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
         "threads": threads,
     }
     if Path(spec.agent).exists():
-        meta, model_file = read_sidecar(model_for_seed(spec.agent, spec.seed))
+        _, model_file = read_sidecar(model_for_seed(spec.agent, spec.seed))
         side = model_file.parent / "model.json"
         prov["model"] = {"model_file": _file_sha256(model_file), "model.json": _file_sha256(side)}
     return json.loads(json.dumps(prov))  # JSON-native, as a record read back holds it

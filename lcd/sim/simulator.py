@@ -41,7 +41,7 @@ WORLD_REBUILD_DRIVES = 128
 pybullet keeps every visual shape and texture it was given until its client
 disconnects, removed bodies' included: about 0.2 MiB per drive at the quick
 preset. Rebuilding the static world (15-45 ms) bounds that memory; the frames
-do not change (tests/sim/test_world_rebuild.py).
+do not change (tests/lcd/sim/test_world_rebuild.py).
 """
 _EXTRA = re.compile(r"^extra_(\d{3,})_g(1|2|12)$")
 _FIXED = {"reference": (), "group1": (1,), "group2": (2,), "val_group1": (1,), "val_group2": (2,)}
