@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from lcd.sim.config import PRESETS, WORKSPACE_KINDS, check_workspace_kind
 
@@ -86,8 +88,6 @@ def _cmd_kb(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    import json
-
     import gymnasium as gym
 
     import lcd_env  # noqa: F401  (registers the ids)
@@ -130,6 +130,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _json_object(text: str, flag: str) -> dict[str, Any]:
+    """``text`` parsed as a JSON object, or a ValueError naming ``flag``."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{flag} must be a JSON object, got {text!r} ({exc})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
+    return value
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from agents.backends import Backend
     from agents.compare import EpisodeSpec, run_specs, summarise, write_outputs
@@ -147,6 +158,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                   "rounds": args.rounds}  # fmt: skip
     if args.preset == "paper":
         env_kwargs["preset"] = "paper"
+    if args.lifelong is not None:
+        env_kwargs["lifelong"] = _json_object(args.lifelong, "--lifelong")
     out = Path(args.out)
     backend = Backend(args.backend, workers=args.workers, threads=args.episode_threads,
                       address=args.address)  # fmt: skip
@@ -291,6 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--agents", default="paper,paper-no-filter,generic-only,random,confidence,oracle",
                       help="comma-separated agent names")  # fmt: skip
     cmp_.add_argument("--rounds", type=int, default=1, help="drives learnt from per episode (the paper: 1)")
+    cmp_.add_argument("--lifelong", default=None, metavar="JSON",
+                      help='LifelongConfig overrides for every episode, e.g. \'{"retrain_iterations": 60}\'')  # fmt: skip
     cmp_.add_argument("--backend", default="inprocess", choices=("inprocess", "pool", "ray"),
                       help="where episodes run: this process, a local process pool, or Ray")  # fmt: skip
     cmp_.add_argument("--workers", type=int, default=1, help="pool processes / concurrent Ray tasks")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import statistics
 import time
 from collections import defaultdict
@@ -83,6 +84,8 @@ def main() -> None:
     ap.add_argument("--resets", type=int, default=3, help="timed resets after the first")
     ap.add_argument("--steps", type=int, default=6, help="timed steps (episodes of --rounds drives)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--lifelong", default=None, metavar="JSON",
+                    help='LifelongConfig overrides, e.g. \'{"retrain_iterations": 60}\' (default: the preset\'s)')
     ap.add_argument("--threads", type=int, default=None,
                     help="torch threads (default: torch's choice); the cached generation 1 must match")
     args = ap.parse_args()
@@ -98,6 +101,8 @@ def main() -> None:
     }
     if args.preset == "paper":
         kwargs["preset"] = "paper"
+    if args.lifelong is not None:
+        kwargs["lifelong"] = json.loads(args.lifelong)
     env = gym.make(env_id, **kwargs)
     t0 = time.perf_counter()
     env.reset(seed=args.seed)
@@ -127,7 +132,7 @@ def main() -> None:
 
     med = statistics.median
     print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
-          f"threads={torch.get_num_threads()}")
+          f"threads={torch.get_num_threads()} lifelong={kwargs.get('lifelong', {})}")
     print(f"first reset: {first:.2f} s (generation 1 {'from the cache' if cached else 'trained'})")
     print(
         f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})"

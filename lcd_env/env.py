@@ -205,6 +205,11 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.seed_pool = seed_pool
         self.preset, self.rounds, self.max_candidates = preset, rounds, max_candidates
         self.reward_mode, self.render_mode = reward_mode, render_mode
+        if lifelong is not None and (not isinstance(lifelong, dict) or "preset" in lifelong):
+            raise ValueError(
+                f"lifelong must be a dict of LifelongConfig overrides without 'preset' (pass preset=...), "
+                f"got {lifelong!r}"
+            )
         self.cfg: LifelongConfig = lifelong_config(preset, **(lifelong or {}))
         self.folder = None if dataset is None else read_folder(dataset)
         self.dataset_name = dataset_name

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from lcd.sim.config import PRESETS
@@ -67,4 +67,8 @@ def lifelong_config(preset: str = "quick", **overrides: Any) -> LifelongConfig:
     """The lifelong config of ``preset`` with field overrides."""
     if preset not in _PRESETS:
         raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
+    unknown = sorted(set(overrides) - {f.name for f in fields(LifelongConfig)})
+    if unknown:
+        valid = ", ".join(f.name for f in fields(LifelongConfig) if f.name != "preset")
+        raise ValueError(f"unknown lifelong setting(s) {', '.join(map(repr, unknown))}; valid: {valid}")
     return replace(_PRESETS[preset], **overrides) if overrides else _PRESETS[preset]

@@ -106,12 +106,20 @@ def test_lcd_run_prints_a_per_drive_table(cache, tmp_path, capsys):
     assert "unknown agent 'nope'" in capsys.readouterr().err
 
 
-def test_compare_runs_persists_and_resumes(cache, tmp_path):
+def test_compare_runs_persists_and_resumes(cache, tmp_path, monkeypatch):
+    import agents.compare as compare_mod
+
     specs = [EpisodeSpec(a, "LR-1", 0) for a in ("paper", "generic-only")]
     kw = {"id": "LCD-Tiny-v0", "cache_dir": cache, "rounds": 1, "lifelong": FAST}
     first = run_specs(specs, tmp_path, kw, progress=False)
     assert all(s.path(tmp_path).exists() for s in specs)
-    again = run_specs(specs, tmp_path, {"id": "no-such-env"}, progress=False)  # read back, nothing run
+
+    def nothing_to_run(plain, *args):
+        assert not plain, plain
+        return iter(())
+
+    monkeypatch.setattr(compare_mod, "run_backend", nothing_to_run)
+    again = run_specs(specs, tmp_path, {**kw, "cache_dir": "elsewhere"}, progress=False)  # read back
     assert again == first
     summary = summarise(first)
     assert set(summary["overall"]) == {"paper", "generic-only"}

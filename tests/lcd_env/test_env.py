@@ -41,6 +41,8 @@ def test_registered_ids_and_json_spec():
         ({"max_candidates": 0}, "max_candidates must be an int >= 1"),
         ({"render_mode": "human"}, "valid: rgb_array"),
         ({"lifelong": {"threshold": 2.0}}, "threshold must be in (0, 1)"),
+        ({"lifelong": {"retrain_steps": 5}}, "unknown lifelong setting(s) 'retrain_steps'; valid: align,"),
+        ({"lifelong": {"preset": "quick"}}, "without 'preset' (pass preset=...)"),
     ],
 )
 def test_bad_constructor_arguments_name_the_valid_ones(kwargs, message):
