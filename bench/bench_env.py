@@ -114,7 +114,7 @@ def main() -> None:
         env.reset(seed=args.seed)
         resets.append(time.perf_counter() - t0)
 
-    steps, shares, overheads = [], [], []
+    steps, shares, overheads, training, inference = [], [], [], [], []
     env.reset(seed=args.seed)
     action = np.ones(env.action_space.n, np.int8)  # the paper's policy
     with instrumented():
@@ -124,6 +124,8 @@ def main() -> None:
             _, _, terminated, truncated, _ = env.step(action)
             total = time.perf_counter() - t0
             steps.append(total)
+            training.append(TIMERS["detector_training"])
+            inference.append(TIMERS["detector_inference"])
             shares.append(1.0 - (TIMERS["detector_training"] + TIMERS["detector_inference"]) / total)
             overheads.append(1.0 - TIMERS["lifelong_run"] / total)
             if terminated or truncated:
@@ -140,6 +142,8 @@ def main() -> None:
     print(
         f"step median over {len(steps)}: {med(steps):.2f} s  (all: {', '.join(f'{x:.2f}' for x in steps)})  target < 3 s"
     )
+    print(f"of a step: detector training median {med(training):.2f} s, detector inference "
+          f"{med(inference):.2f} s, the rest {med(s - a - b for s, a, b in zip(steps, training, inference)):.2f} s")
     print(f"share of a step outside detector training and inference: median {100 * med(shares):.1f} %")
     print(f"env's own overhead (outside LifelongRun): median {100 * med(overheads):.2f} %  target < 10 %")
 
