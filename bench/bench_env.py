@@ -84,6 +84,8 @@ def main() -> None:
     ap.add_argument("--resets", type=int, default=3, help="timed resets after the first")
     ap.add_argument("--steps", type=int, default=6, help="timed steps (episodes of --rounds drives)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--budget", default="preset", choices=("preset", "fast"),
+                    help="the env's retraining budget (fast: LCD-Fast-v0's)")
     ap.add_argument("--lifelong", default=None, metavar="JSON",
                     help='LifelongConfig overrides, e.g. \'{"retrain_iterations": 60}\' (default: the preset\'s)')
     ap.add_argument("--threads", type=int, default=None,
@@ -98,6 +100,7 @@ def main() -> None:
         "test_group": 1,
         "rounds": args.rounds,
         "cache_dir": args.cache,
+        "budget": args.budget,
     }
     if args.preset == "paper":
         kwargs["preset"] = "paper"
@@ -134,7 +137,7 @@ def main() -> None:
 
     med = statistics.median
     print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
-          f"threads={torch.get_num_threads()} lifelong={kwargs.get('lifelong', {})}")
+          f"threads={torch.get_num_threads()} budget={args.budget} lifelong={kwargs.get('lifelong', {})}")
     print(f"first reset: {first:.2f} s (generation 1 {'from the cache' if cached else 'trained'})")
     print(
         f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})"

@@ -1,7 +1,8 @@
 """The Gymnasium framing of lifelong change detection: one step is one drive.
 
-``import lcd_env`` registers ``LCD-v0`` (quick preset) and ``LCD-Tiny-v0``
-(tiny preset, for tests)::
+``import lcd_env`` registers ``LCD-v0`` (quick preset), ``LCD-Fast-v0``
+(quick, a third of the retraining budget) and ``LCD-Tiny-v0`` (tiny preset,
+for tests)::
 
     import gymnasium as gym
     import lcd_env  # noqa: F401  (registers the ids)
@@ -12,7 +13,14 @@
 import os
 
 from lcd_env.encoding import STATE_NAMES, decode_action, encode_features
-from lcd_env.env import MAX_ROUNDS, REWARD_MODES, LifelongChangeDetectionEnv, default_cache_dir
+from lcd_env.env import (
+    BUDGETS,
+    FAST_BUDGET,
+    MAX_ROUNDS,
+    REWARD_MODES,
+    LifelongChangeDetectionEnv,
+    default_cache_dir,
+)
 from lcd_env.registration import ENV_IDS, register_envs
 
 register_envs()
@@ -33,7 +41,9 @@ def _mark_forked_child() -> None:
 os.register_at_fork(after_in_child=_mark_forked_child)
 
 __all__ = [
+    "BUDGETS",
     "ENV_IDS",
+    "FAST_BUDGET",
     "MAX_ROUNDS",
     "REWARD_MODES",
     "STATE_NAMES",

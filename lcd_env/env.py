@@ -35,6 +35,9 @@ log = logging.getLogger(__name__)
 
 MAX_ROUNDS = 100  # the most drives one episode may learn from (max_episode_steps of the registered ids)
 REWARD_MODES = ("delta", "final")
+FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "synthetic_pairs": 64}
+"""A retraining budget for agents that need many steps (measured against the quick preset's: README)."""
+BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
 ENV_POLICY = "env"  # the policy name recorded with every entry the env admits
 DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
 torch_ran_here = False  # set once an env of this process has run the detector (see lcd_env's fork warning)
@@ -158,7 +161,14 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
       checkpoints, metrics) under it; default: a temporary directory removed
       on :meth:`close`.
     - ``seed_pool``: episode seeds a seedless ``reset()`` draws from (default: any).
-    - ``lifelong``: overrides of ``lcd.lifelong.LifelongConfig`` fields (a dict of primitives).
+    - ``budget``: ``"preset"`` (default: the preset's retraining budget, as
+      ``lcd paper`` runs it) or ``"fast"`` (``FAST_BUDGET``: 50 decoder steps,
+      2 filter epochs, 64 synthetic pairs per retraining; about a third of a
+      quick step, with the paper policy's test F unchanged over the 8
+      datasets x 3 seeds: README, "Environment timings"). ``LCD-Fast-v0`` is
+      LCD-v0 with ``budget="fast"``.
+    - ``lifelong``: overrides of ``lcd.lifelong.LifelongConfig`` fields (a dict
+      of primitives), applied over the budget's.
     - ``render_mode``: ``"rgb_array"`` or None.
 
     ## Version History
@@ -183,7 +193,10 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         lifelong: dict[str, Any] | None = None,
         seed_pool: list[int] | None = None,
         render_mode: str | None = None,
+        budget: str = "preset",
     ) -> None:
+        if budget not in BUDGETS:
+            raise ValueError(f"unknown budget {budget!r}; valid: {', '.join(BUDGETS)}")
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
         self.workspace = self._check_workspace(workspace)
@@ -210,7 +223,8 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 f"lifelong must be a dict of LifelongConfig overrides without 'preset' (pass preset=...), "
                 f"got {lifelong!r}"
             )
-        self.cfg: LifelongConfig = lifelong_config(preset, **(lifelong or {}))
+        self.budget = budget
+        self.cfg: LifelongConfig = lifelong_config(preset, **{**BUDGETS[budget], **(lifelong or {})})
         self.folder = None if dataset is None else read_folder(dataset)
         self.dataset_name = dataset_name
         if self.folder is not None:

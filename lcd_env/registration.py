@@ -1,4 +1,5 @@
-"""The registered ids, in one place: ``LCD-v0`` (quick preset) and ``LCD-Tiny-v0`` (tiny preset, for tests)."""
+"""The registered ids, in one place: ``LCD-v0`` (quick preset), ``LCD-Fast-v0`` (quick, a smaller retraining
+budget for agents that need many steps) and ``LCD-Tiny-v0`` (tiny preset, for tests)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from lcd_env.env import MAX_ROUNDS
 ENTRY_POINT = "lcd_env.env:LifelongChangeDetectionEnv"
 ENV_IDS: dict[str, dict[str, object]] = {
     "LCD-v0": {"preset": "quick"},
+    "LCD-Fast-v0": {"preset": "quick", "budget": "fast"},
     "LCD-Tiny-v0": {
         "preset": "tiny",
         "rounds": 2,

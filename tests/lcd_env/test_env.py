@@ -28,6 +28,13 @@ def test_registered_ids_and_json_spec():
     assert spec["id"] == "LCD-v0" and spec["kwargs"]["workspace"] == "living_room"
     assert gym.spec("LCD-v0").max_episode_steps >= env.unwrapped.rounds
     env.close()
+    fast = gym.make("LCD-Fast-v0", workspace="living_room", lifelong={"threshold": 0.4})
+    cfg = fast.unwrapped.cfg  # the fast budget, with the caller's overrides on top
+    assert (cfg.retrain_iterations, cfg.filter_epochs, cfg.synthetic_pairs, cfg.threshold) == (50, 2, 64, 0.4)
+    assert fast.action_space == env.action_space and fast.observation_space == env.observation_space
+    assert json.loads(fast.spec.to_json())["kwargs"]["budget"] == "fast"
+    assert env.unwrapped.cfg.retrain_iterations is None  # LCD-v0: the preset's own
+    fast.close()
 
 
 @pytest.mark.parametrize(
@@ -43,6 +50,7 @@ def test_registered_ids_and_json_spec():
         ({"lifelong": {"threshold": 2.0}}, "threshold must be in (0, 1)"),
         ({"lifelong": {"retrain_steps": 5}}, "unknown lifelong setting(s) 'retrain_steps'; valid: align,"),
         ({"lifelong": {"preset": "quick"}}, "without 'preset' (pass preset=...)"),
+        ({"budget": "tiny"}, "unknown budget 'tiny'; valid: preset, fast"),
     ],
 )
 def test_bad_constructor_arguments_name_the_valid_ones(kwargs, message):
