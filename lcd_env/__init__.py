@@ -1,7 +1,7 @@
 """The Gymnasium framing of lifelong change detection: one step is one drive.
 
 ``import lcd_env`` registers ``LCD-v0`` (quick preset), ``LCD-Fast-v0``
-(quick, a third of the retraining budget) and ``LCD-Tiny-v0`` (tiny preset,
+(quick, a sixth of the decoder retraining) and ``LCD-Tiny-v0`` (tiny preset,
 for tests)::
 
     import gymnasium as gym

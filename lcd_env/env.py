@@ -163,7 +163,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     - ``seed_pool``: episode seeds a seedless ``reset()`` draws from (default: any).
     - ``budget``: ``"preset"`` (default: the preset's retraining budget, as
       ``lcd paper`` runs it) or ``"fast"`` (``FAST_BUDGET``: 50 decoder steps,
-      2 filter epochs, 64 synthetic pairs per retraining; about a third of a
+      2 filter epochs, 64 synthetic pairs per retraining; about 40 % of a
       quick step, with the paper policy's test F unchanged over the 8
       datasets x 3 seeds: README, "Environment timings"). ``LCD-Fast-v0`` is
       LCD-v0 with ``budget="fast"``.
