@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -20,6 +21,48 @@ from lcd.sim.meshes import box_mesh, prism_mesh
 from lcd.sim.textures import make_texture
 
 TEXTURE_SIZE = 128  # pixels, every generated texture
+
+
+class _MeshLists:
+    """The list objects every mesh reaches pybullet in, reused call after call.
+
+    pybullet 3.2.7's ``createVisualShape`` takes references to the vertex,
+    index, normal and uv lists it is given, and to each inner ``[x, y, z]``,
+    and never gives them back, so fresh lists per call are never freed
+    (about 0.1 MiB per drive; docs/reliability.md). Here each call copies its
+    numbers into lists kept for the process (a fixed set: one outer list per
+    argument and length, inner rows shared between lengths), so what pybullet
+    holds stops growing; it reads the numbers during the call only, so the
+    shapes are the same. A lock keeps two threads' calls apart.
+    """
+
+    def __init__(self) -> None:
+        self._rows: dict[str, list[list[float]]] = {"vertices": [], "normals": [], "uvs": []}
+        self._outer: dict[tuple[str, int], list] = {}
+        self.lock = threading.Lock()
+
+    def rows(self, name: str, values: list[list[float]]) -> list[list[float]]:
+        """``values`` (rows of numbers) in the kept lists of argument ``name``."""
+        outer = self._outer.get((name, len(values)))
+        if outer is None:
+            pool = self._rows[name]
+            pool.extend([] for _ in range(len(values) - len(pool)))
+            outer = self._outer[(name, len(values))] = pool[: len(values)]
+        for row, v in zip(outer, values):
+            row[:] = v
+        return outer
+
+    def flat(self, name: str, values: list[int]) -> list[int]:
+        """``values`` (a flat list) in the kept list of argument ``name`` and this length."""
+        outer = self._outer.get((name, len(values)))
+        if outer is None:
+            outer = self._outer[(name, len(values))] = list(values)
+        else:
+            outer[:] = values
+        return outer
+
+
+_MESH_LISTS = _MeshLists()
 _SHM = "/dev/shm"
 
 
@@ -117,15 +160,17 @@ class World:
                 verts, idx, normals, uvs = part.mesh
             else:
                 raise ValueError(f"part {part.name!r}: shape 'mesh' needs a mesh")
-            return pb.createVisualShape(
-                pb.GEOM_MESH,
-                vertices=verts,
-                indices=idx,
-                normals=normals,
-                uvs=uvs,
-                rgbaColor=part.rgba,
-                physicsClientId=c,
-            )
+            kept = _MESH_LISTS
+            with kept.lock:
+                return pb.createVisualShape(
+                    pb.GEOM_MESH,
+                    vertices=kept.rows("vertices", verts),
+                    indices=kept.flat("indices", idx),
+                    normals=kept.rows("normals", normals),
+                    uvs=kept.rows("uvs", uvs),
+                    rgbaColor=part.rgba,
+                    physicsClientId=c,
+                )
         if part.shape in ("cylinder", "capsule"):
             geom = pb.GEOM_CYLINDER if part.shape == "cylinder" else pb.GEOM_CAPSULE
             return pb.createVisualShape(
