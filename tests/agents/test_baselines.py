@@ -137,3 +137,16 @@ def test_paired_sign_flip_p_values():
     # all 8 differences positive: only the all-plus and all-minus patterns reach the mean
     assert paired_sign_flip_p(np.ones(8)) == pytest.approx(2 / 256)
     assert paired_sign_flip_p(np.array([1.0, -1.0, 1.0, -1.0])) == 1.0
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("[1]", "--lifelong must be a JSON object, got '[1]'"), ("{retrain", "--lifelong must be a JSON object"),
+     ('{"retrain_steps": 5}', "unknown lifelong setting(s) 'retrain_steps'; valid: align,")],
+)
+def test_lcd_compare_names_a_bad_lifelong_override(value, message, tmp_path, capsys):
+    argv = ["compare", "--preset", "tiny", "--datasets", "LR-1", "--seeds", "0", "--agents", "paper",
+            "--lifelong", value, "--out", str(tmp_path), "--quiet"]  # fmt: skip
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "episodes").exists()  # refused before any episode
