@@ -14,7 +14,6 @@ simulated once); every agent starts from the same generation-1 detector.
 from __future__ import annotations
 
 import csv
-import hashlib
 import json
 import math
 import warnings
@@ -43,14 +42,6 @@ class EpisodeSpec:
         return out / "episodes" / safe / self.dataset / f"seed{self.seed}.json"
 
 
-def _file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> dict[str, Any]:
     """What an episode record's numbers depend on beyond (agent, dataset, seed).
 
@@ -61,6 +52,7 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
     stale episodes.
     """
     from agents.learned import model_for_seed, read_sidecar
+    from lcd.kb.blobs import sha256_file
 
     prov: dict[str, Any] = {
         "env": {k: v for k, v in sorted(env_kwargs.items()) if k != "cache_dir"},
@@ -69,7 +61,7 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
     if Path(spec.agent).exists():
         _, model_file = read_sidecar(model_for_seed(spec.agent, spec.seed))
         side = model_file.parent / "model.json"
-        prov["model"] = {"model_file": _file_sha256(model_file), "model.json": _file_sha256(side)}
+        prov["model"] = {"model_file": sha256_file(model_file), "model.json": sha256_file(side)}
     return json.loads(json.dumps(prov))  # JSON-native, as a record read back holds it
 
 
