@@ -10,11 +10,13 @@ Measures, in one run:
    layer is not counted) over measured seconds per iteration, as a fraction of (1);
 4. decoder retraining with the feature cache against the naive path (encoder
    run every step), side by side from one generation-1 model trained on toy
-   rectangles, with both F-scores on held-out toy pairs.
+   rectangles, with both F-scores on held-out toy pairs: single steps
+   interleaved, and whole retrainings (cache building included) repeated in
+   alternating order, with the median ratio.
 
 Usage::
 
-    .venv/bin/python bench/bench_detector.py              # tiny + quick, ~3 min on 2 cores
+    .venv/bin/python bench/bench_detector.py              # tiny + quick, ~5 min on 2 cores
     .venv/bin/python bench/bench_detector.py --paper      # adds paper-preset inference
     .venv/bin/python bench/bench_detector.py --skip-retrain --threads 1
 """
@@ -102,7 +104,14 @@ def f_score(model: torch.nn.Module, pairs) -> float:
     return pooled_scores(prob > 0.5, pairs.change, pairs.valid).f_score
 
 
-def retrain_comparison(args: argparse.Namespace) -> dict[str, float]:
+def retrain_comparison(args: argparse.Namespace) -> dict[str, list[float] | float]:
+    """Whole retrainings, cached and naive, ``args.retrain_rounds`` times each in alternating order.
+
+    Round k runs the cached path first when k is even and the naive path first
+    when it is odd, so a slow spell of a shared machine lands on both paths.
+    Every round of a path gives the same weights (fixed seed), so its F-score
+    is computed once.
+    """
     base = detector_config("quick")
     cfg = dataclasses.replace(base, gen1_iterations=args.gen1_iters,
                               retrain_iterations=args.retrain_iters)
@@ -110,18 +119,21 @@ def retrain_comparison(args: argparse.Namespace) -> dict[str, float]:
     t = time.perf_counter()
     model = train_generation1(cfg, toy_sampler(h, w), args.seed, progress=args.progress,
                               device=args.device)
-    out = {"gen1_s": time.perf_counter() - t}
+    out: dict[str, list[float] | float] = {"gen1_s": time.perf_counter() - t}
     # A fixed retraining set and a held-out test set, both toy pairs.
     train = toy_pairs(child_rng(args.seed, "bench", "retrain"), args.retrain_pairs, h, w)
     test = toy_pairs(child_rng(args.seed, "bench", "test"), args.test_pairs, h, w)
     out["f_gen1"] = f_score(model, test)
-    for use_cache, name in ((True, "cached"), (False, "naive")):
-        t, c = time.perf_counter(), time.process_time()
-        new = retrain_decoder(model, cfg, train, args.seed, use_cache=use_cache,
-                              progress=args.progress)
-        out[f"{name}_s"] = time.perf_counter() - t
-        out[f"{name}_cpu"] = time.process_time() - c
-        out[f"f_{name}"] = f_score(new, test)
+    paths = [(True, "cached"), (False, "naive")]
+    for k in range(args.retrain_rounds):
+        for use_cache, name in paths if k % 2 == 0 else paths[::-1]:
+            t, c = time.perf_counter(), time.process_time()
+            new = retrain_decoder(model, cfg, train, args.seed, use_cache=use_cache,
+                                  progress=args.progress)
+            out.setdefault(f"{name}_s", []).append(time.perf_counter() - t)
+            out.setdefault(f"{name}_cpu", []).append(time.process_time() - c)
+            if k == 0:
+                out[f"f_{name}"] = f_score(new, test)
     return out
 
 
@@ -178,6 +190,8 @@ def main() -> None:
     ap.add_argument("--test-pairs", type=int, default=128, help="held-out toy pairs for F")
     ap.add_argument("--train-steps", type=int, default=5, help="timed steps for FLOP rate")
     ap.add_argument("--interleaved-steps", type=int, default=15, help="alternating step pairs")
+    ap.add_argument("--retrain-rounds", type=int, default=3,
+                    help="whole retrainings per path, in alternating order")
     ap.add_argument("--skip-retrain", action="store_true", help="skip the full retraining runs")
     ap.add_argument("--progress", action="store_true", help="tqdm bars")
     ap.add_argument("--seed", type=int, default=0)
@@ -210,13 +224,18 @@ def main() -> None:
     if not args.skip_retrain:
         r = retrain_comparison(args)
         print(f"\nquick retraining, {args.retrain_iters} steps on {args.retrain_pairs} pairs "
-              f"(gen-1: {args.gen1_iters} steps, {r['gen1_s']:.0f} s, F {100 * r['f_gen1']:.1f})")
-        print("| path | wall s | process CPU s | F (held-out, points) |\n|---|---|---|---|")
+              f"(gen-1: {args.gen1_iters} steps, {r['gen1_s']:.0f} s, F {100 * r['f_gen1']:.1f}), "
+              f"{args.retrain_rounds} rounds in alternating order")
+        print("| path | wall s per round | median wall s | median process CPU s | F (held-out, points) |"
+              "\n|---|---|---|---|---|")
         for name, label in (("cached", "cached (incl. building it)"), ("naive", "naive")):
-            print(f"| {label} | {r[f'{name}_s']:.1f} | {r[f'{name}_cpu']:.1f} "
-                  f"| {100 * r[f'f_{name}']:.1f} |")
-        print(f"speed-up {r['naive_s'] / r['cached_s']:.1f}x wall, "
-              f"{r['naive_cpu'] / r['cached_cpu']:.1f}x CPU; "
+            walls = ", ".join(f"{x:.1f}" for x in r[f"{name}_s"])
+            print(f"| {label} | {walls} | {statistics.median(r[f'{name}_s']):.1f} "
+                  f"| {statistics.median(r[f'{name}_cpu']):.1f} | {100 * r[f'f_{name}']:.1f} |")
+        ratios = [n / c for n, c in zip(r["naive_s"], r["cached_s"], strict=True)]
+        cpu = statistics.median(r["naive_cpu"]) / statistics.median(r["cached_cpu"])
+        print(f"speed-up per round {', '.join(f'{x:.2f}x' for x in ratios)}: median "
+              f"{statistics.median(ratios):.2f}x wall, {cpu:.2f}x CPU (medians); "
               f"|dF| {100 * abs(r['f_cached'] - r['f_naive']):.2f} points")
     print(f"load average at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 

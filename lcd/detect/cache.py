@@ -13,6 +13,8 @@ resolution) level dominates, correlation volume included.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import torch
 
@@ -27,13 +29,22 @@ _DTYPES = {"float16": torch.float16, "float32": torch.float32}
 
 
 def feature_shapes(cfg: DetectorConfig) -> list[tuple[int, int, int]]:
-    """(C, H, W) of each :meth:`CSCDNet.encode` map for one pair (no compute: meta device)."""
+    """(C, H, W) of each :meth:`CSCDNet.encode` map for one pair (no compute: meta device).
+
+    Memoised per config: tracing the model on the meta device takes ~0.3 s, which
+    every retraining paid once before it.
+    """
+    return list(_feature_shapes(cfg))
+
+
+@lru_cache(maxsize=32)
+def _feature_shapes(cfg: DetectorConfig) -> tuple[tuple[int, int, int], ...]:
     with torch.device("meta"):
         model = CSCDNet(cfg).eval()
         x = torch.empty(1, 3, cfg.height, cfg.width)
         with torch.no_grad():
             feats = model.encode(x, x)
-    return [tuple(f.shape[1:]) for f in feats]
+    return tuple(tuple(f.shape[1:]) for f in feats)
 
 
 def cache_bytes_per_pair(cfg: DetectorConfig) -> int:

@@ -14,6 +14,7 @@ Layout of a knowledge base directory ``DIR``::
 from __future__ import annotations
 
 import fcntl
+import functools
 import json
 import logging
 import os
@@ -27,6 +28,7 @@ import numpy as np
 
 from lcd.faults import fault_point
 from lcd.kb import schema
+from lcd.kb.blob_cache import DEFAULT_BLOB_CACHE_BYTES, BlobCache
 from lcd.kb.blobs import fsync_dir, read_blob, scan_blobs
 from lcd.kb.commit import FAULT_STEPS, GenerationInfo, commit_generation, no_fault
 from lcd.kb.errors import GenerationError, KnowledgeBaseError, LockedError
@@ -66,6 +68,8 @@ class KnowledgeBase:
         root: the knowledge base directory.
         create: create an empty knowledge base when ``root`` holds none.
         readonly: open for reading only.
+        blob_cache_bytes: decoded blobs kept in memory for later reads (0: none);
+            a cached blob was hash-checked when it was first read.
 
     Raises:
         KnowledgeBaseError: ``root`` is not a knowledge base (and ``create`` is False),
@@ -74,8 +78,16 @@ class KnowledgeBase:
         LockedError: another process has it open for writing.
     """
 
-    def __init__(self, root: str | os.PathLike[str], *, create: bool = False, readonly: bool = False) -> None:
+    def __init__(
+        self,
+        root: str | os.PathLike[str],
+        *,
+        create: bool = False,
+        readonly: bool = False,
+        blob_cache_bytes: int = DEFAULT_BLOB_CACHE_BYTES,
+    ) -> None:
         self.root = Path(root)
+        self._blobs = BlobCache(blob_cache_bytes)
         self.db_path = self.root / DB_NAME
         self.blobs_dir = self.root / BLOBS
         self.readonly = readonly
@@ -247,9 +259,10 @@ class KnowledgeBase:
                 raise KnowledgeBaseError(
                     f"{self.db_path}: {owner} column {column} names blob {sha}, which is not a {blob_kind} blob row"
                 )
-            arrays[column] = read_blob(
-                self.blobs_dir, sha, blob_kind, shapes[sha][1], f"{owner} column {column}"
+            read = functools.partial(
+                read_blob, self.blobs_dir, sha, blob_kind, shapes[sha][1], f"{owner} column {column}"
             )
+            arrays[column] = self._blobs.get(sha, blob_kind, read)
         try:
             return row_entry(row, arrays)
         except (KeyError, TypeError, ValueError) as exc:

@@ -116,6 +116,7 @@ class LifelongRun:
         self.bank = generic_bank(cfg.bank_per_category, seed, size=cfg.bank_size)
         self.results: list[GenerationResult] = []
         self.model: CSCDNet
+        self._model_generation: int | None = None  # the generation ``self.model`` is
         self.filter: PriorFilter | None = None
         self.gen1_cached: bool | None = (
             None  # whether generation 1 came from the cache (None: not trained now)
@@ -172,6 +173,7 @@ class LifelongRun:
         else:  # the crash came between the commit and the checkpoint: recompute from the knowledge base
             self.model = self._train(latest)
             save_checkpoint(path, self.model, self.det_cfg, {"generation": latest})
+        self._model_generation = latest
         self.filter = self._load_or_fit_filter(latest)
         if not self.results or self.results[-1].generation < latest:
             info = self.kb.generations()[-1]
@@ -224,7 +226,7 @@ class LifelongRun:
         model = self._train(1)  # before the commit: a diverged training commits nothing
         fault_point("run.trained")
         self.kb.commit(1, entries, policy="init", note={"round": None})
-        self.model = model
+        self.model, self._model_generation = model, 1
         save_checkpoint(self.checkpoint_path(1), self.model, self.det_cfg, {"generation": 1})
         fault_point("run.checkpoint_saved")
         self._finish(1, None, "init", {})
@@ -235,7 +237,10 @@ class LifelongRun:
             model, self.gen1_cached = generic_detector(self._references, self.bank, self.det_cfg, self.seed, self.synth,
                                         self.cache_dir, self.progress)  # fmt: skip
             return model
-        previous, _, _ = load_checkpoint(self.checkpoint_path(g - 1), expected_config=self.det_cfg)
+        if self._model_generation == g - 1:  # in memory: equal to its checkpoint, 0.2 s less than reading it
+            previous = self.model
+        else:
+            previous, _, _ = load_checkpoint(self.checkpoint_path(g - 1), expected_config=self.det_cfg)
         pairs = retraining_set(self.kb, g, self.cfg, self.synth, child_rng(self.seed, "retrain-set", g))
         return retrain_decoder(
             previous, self.det_cfg, pairs, child_seed(self.seed, "retrain", g), progress=self.progress
@@ -332,7 +337,7 @@ class LifelongRun:
         except BaseException:
             self.filter = previous_filter  # the generation did not happen
             raise
-        self.model = trained[0]
+        self.model, self._model_generation = trained[0], g
         if obs.round_name not in (self.dataset.validation.name, self.dataset.test.name):
             self._aligned.pop(obs.round_name, None)  # learnt from: its frames live on in the knowledge base
         save_checkpoint(self.checkpoint_path(g), self.model, self.det_cfg, {"generation": g})

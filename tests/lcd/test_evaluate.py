@@ -47,3 +47,20 @@ def test_missing_reference_frame_is_an_error():
     bad = Round("group1", (Frame(0, live_round.frames[0].rgb, np.eye(4), K, reference_index=5),))
     with pytest.raises(ValueError, match="no reference frame 5"):
         align_round(ref_round, bad)
+
+
+def test_frames_aligned_in_threads_equal_frames_aligned_one_by_one():
+    ref = _texture(1)
+    frames = []
+    for i, (dx, dy) in enumerate([(1.5, 0.5), (-2.0, 1.0), (0.5, -1.5), (2.5, 2.0)]):
+        warp = np.float32([[1, 0, dx], [0, 1, dy]])
+        live = cv2.warpAffine(ref, warp, (64, 48), borderMode=cv2.BORDER_REFLECT)
+        frames.append(Frame(i, live, np.eye(4), K, reference_index=0, change_mask=np.zeros((48, 64), bool)))
+    ref_round, live_round = Round("reference", (Frame(0, ref, np.eye(4), K),)), Round("group1", tuple(frames))
+    one = align_round(ref_round, live_round, workers=1)
+    three = align_round(ref_round, live_round, workers=3)
+    for field in ("ref", "live", "change", "valid"):
+        assert np.array_equal(getattr(one.pairs, field), getattr(three.pairs, field)), field
+    assert [a.method for a in one.alignments] == [a.method for a in three.alignments]
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        align_round(ref_round, live_round, workers=0)

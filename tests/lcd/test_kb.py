@@ -416,6 +416,39 @@ def test_verify_and_reads_name_a_deleted_and_a_corrupted_blob(kb_dir, capsys):
     assert verify(kb_dir).missing == () and len(verify(kb_dir).corrupted) == 1
 
 
+def test_reads_come_from_a_bounded_cache_of_verified_read_only_blobs(kb_dir):
+    with KnowledgeBase(kb_dir, readonly=True) as kb:
+        first = kb.entries(kind="reference")
+        again = kb.entries(kind="reference")
+        assert first[0].rgb is again[0].rgb and not first[0].rgb.flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            first[0].rgb[0, 0, 0] = 1
+        _blob_of(kb_dir, "rgb", 1).unlink()  # verified at its first read: served from memory
+        assert np.array_equal(kb.entries(kind="reference")[0].rgb, first[0].rgb)
+    with KnowledgeBase(kb_dir, readonly=True, blob_cache_bytes=0) as kb:  # no cache: every read checks
+        with pytest.raises(BlobError, match="blob file is missing"):
+            kb.entries(kind="reference")
+
+
+def test_blob_cache_evicts_least_recently_used_and_refuses_a_negative_size():
+    from lcd.kb.blob_cache import BlobCache
+
+    cache, reads = BlobCache(max_bytes=250), []
+
+    def reader(n: int):
+        return lambda: reads.append(n) or np.full(100, n, np.uint8)
+
+    for n in (1, 2, 1, 3):  # 1 is used again before 3 arrives, so 2 goes
+        cache.get(str(n), "rgb", reader(n))
+    assert reads == [1, 2, 3] and len(cache) == 2 and cache.nbytes == 200
+    cache.get("2", "rgb", reader(2))
+    assert reads == [1, 2, 3, 2]
+    assert cache.get("big", "rgb", lambda: np.zeros(300, np.uint8)).flags.writeable  # too big: not kept
+    assert len(cache) == 2
+    with pytest.raises(ValueError, match="max_bytes must be >= 0"):
+        BlobCache(-1)
+
+
 def test_verify_reports_a_damaged_database_page(kb_dir, capsys):
     from agents.cli import main
 
