@@ -90,9 +90,18 @@ def main() -> None:
                     help='LifelongConfig overrides, e.g. \'{"retrain_iterations": 60}\' (default: the preset\'s)')
     ap.add_argument("--threads", type=int, default=None,
                     help="torch threads (default: torch's choice); the cached generation 1 must match")
+    ap.add_argument("--gen1-threads", type=int, default=None,
+                    help="torch threads during resets only, so that the generation 1 cached at that "
+                         "thread count is used while steps run at --threads (timing only: the steps' "
+                         "numbers then belong to neither thread count)")
     args = ap.parse_args()
-    if args.threads is not None:
-        torch.set_num_threads(args.threads)
+    step_threads = args.threads if args.threads is not None else torch.get_num_threads()
+    reset_threads = args.gen1_threads if args.gen1_threads is not None else step_threads
+
+    def reset() -> None:
+        torch.set_num_threads(reset_threads)
+        env.reset(seed=args.seed)
+        torch.set_num_threads(step_threads)
 
     env_id = {"tiny": "LCD-Tiny-v0", "quick": "LCD-v0"}.get(args.preset, "LCD-v0")
     kwargs: dict[str, Any] = {
@@ -108,17 +117,17 @@ def main() -> None:
         kwargs["lifelong"] = json.loads(args.lifelong)
     env = gym.make(env_id, **kwargs)
     t0 = time.perf_counter()
-    env.reset(seed=args.seed)
+    reset()
     first = time.perf_counter() - t0
     cached = env.unwrapped.gen1_cached
     resets = []
     for _ in range(args.resets):
         t0 = time.perf_counter()
-        env.reset(seed=args.seed)
+        reset()
         resets.append(time.perf_counter() - t0)
 
     steps, shares, overheads, training, inference = [], [], [], [], []
-    env.reset(seed=args.seed)
+    reset()
     action = np.ones(env.action_space.n, np.int8)  # the paper's policy
     with instrumented():
         while len(steps) < args.steps:
@@ -132,12 +141,12 @@ def main() -> None:
             shares.append(1.0 - (TIMERS["detector_training"] + TIMERS["detector_inference"]) / total)
             overheads.append(1.0 - TIMERS["lifelong_run"] / total)
             if terminated or truncated:
-                env.reset(seed=args.seed)
+                reset()
     env.close()
 
     med = statistics.median
     print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
-          f"threads={torch.get_num_threads()} budget={args.budget} lifelong={kwargs.get('lifelong', {})}")
+          f"threads={step_threads} (resets {reset_threads}) budget={args.budget} lifelong={kwargs.get('lifelong', {})}")
     print(f"first reset: {first:.2f} s (generation 1 {'from the cache' if cached else 'trained'})")
     print(
         f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})"
