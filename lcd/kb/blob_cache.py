@@ -16,7 +16,7 @@ import numpy as np
 
 __all__ = ["BlobCache", "DEFAULT_BLOB_CACHE_BYTES"]
 
-DEFAULT_BLOB_CACHE_BYTES = 256 * 2**20  # per open knowledge base
+DEFAULT_BLOB_CACHE_BYTES = 64 * 2**20  # per open knowledge base
 
 
 class BlobCache:

@@ -124,7 +124,8 @@ class KnowledgeBase:
         self._lock_fd = fd
 
     def close(self) -> None:
-        """Close the database and release the write lock (idempotent)."""
+        """Close the database, release the write lock and drop the cached blobs (idempotent)."""
+        self._blobs.clear()
         if self._conn is not None:
             self._conn.close()
             self._conn = None
