@@ -173,10 +173,18 @@ class CSCDNet(nn.Module):
         x = (x - self.pixel_mean) / self.pixel_std  # (B, 3, H, W)
         return x.contiguous(memory_format=torch.channels_last)
 
-    def encode(self, ref: torch.Tensor, live: torch.Tensor) -> Features:
-        """Features ``[s2, s4, s8, s16, s32]`` of a pair (float, [0, 255], (B, 3, H, W))."""
+    def encode_ref(self, ref: torch.Tensor) -> Features:
+        """The reference branch's five maps of ``ref`` (what :meth:`encode` takes as ``ref_maps``)."""
+        return self.encoder_ref(self._normalise(ref))
+
+    def encode(self, ref: torch.Tensor, live: torch.Tensor, ref_maps: Features | None = None) -> Features:
+        """Features ``[s2, s4, s8, s16, s32]`` of a pair (float, [0, 255], (B, 3, H, W)).
+
+        ``ref_maps``: :meth:`encode_ref` of this very ``ref``, computed before
+        (``lcd.detect.ref_cache``); the reference branch is then not run again.
+        """
         self._check_input(ref, live)
-        r = self.encoder_ref(self._normalise(ref))  # 5 maps
+        r = self.encode_ref(ref) if ref_maps is None else ref_maps  # 5 maps
         v = self.encoder_live(self._normalise(live))
         cf = F.leaky_relu(self.corr_fine(r[0], v[0]), 0.1)  # (B, Df, H/2, W/2)
         cc = F.leaky_relu(self.corr_coarse(r[2], v[2]), 0.1)  # (B, Dc, H/8, W/8)
@@ -208,9 +216,9 @@ class CSCDNet(nn.Module):
             size = (2 * features[0].shape[-2], 2 * features[0].shape[-1])
         return F.interpolate(logits, size=size, mode="bilinear", align_corners=False)
 
-    def forward(self, ref: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+    def forward(self, ref: torch.Tensor, live: torch.Tensor, ref_maps: Features | None = None) -> torch.Tensor:
         """Change logits (B, 1, H, W) of pairs of float (B, 3, H, W) images in [0, 255]."""
-        return self.decode(self.encode(ref, live), size=(ref.shape[-2], ref.shape[-1]))
+        return self.decode(self.encode(ref, live, ref_maps), size=(ref.shape[-2], ref.shape[-1]))
 
     # --- freezing --------------------------------------------------------------------------
     @property

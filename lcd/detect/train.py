@@ -37,6 +37,7 @@ from lcd.detect.cache import FeatureCache, cache_bytes_per_pair
 from lcd.detect.config import ARCHITECTURE_FIELDS, DetectorConfig, differing_fields
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.losses import change_loss
+from lcd.detect.ref_cache import RefFeatureCache
 from lcd.device import get_device
 from lcd.faults import fault_point
 from lcd.seeding import child_rng, child_seed
@@ -274,8 +275,18 @@ def retrain_decoder(
     return model.eval()
 
 
-def predict(model: CSCDNet, ref: np.ndarray, live: np.ndarray, batch_size: int = 32) -> np.ndarray:
-    """Change probabilities (B, H, W) float32 of uint8 (B, H, W, 3) pairs (eval mode, no grad)."""
+def predict(
+    model: CSCDNet,
+    ref: np.ndarray,
+    live: np.ndarray,
+    batch_size: int = 32,
+    ref_cache: RefFeatureCache | None = None,
+) -> np.ndarray:
+    """Change probabilities (B, H, W) float32 of uint8 (B, H, W, 3) pairs (eval mode, no grad).
+
+    ``ref_cache`` keeps the reference branch's maps of every batch of ``ref``
+    for later calls on the same reference images (bit-identical results).
+    """
     if ref.shape != live.shape:
         raise ValueError(f"ref {ref.shape} and live {live.shape} must have one shape")
     if batch_size < 1:
@@ -288,7 +299,10 @@ def predict(model: CSCDNet, ref: np.ndarray, live: np.ndarray, batch_size: int =
         for s in range(0, len(ref), batch_size):
             r = images_to_tensor(ref[s : s + batch_size], dev)
             v = images_to_tensor(live[s : s + batch_size], dev)
-            out.append(torch.sigmoid(model(r, v))[:, 0].float().cpu().numpy())
+            maps = None
+            if ref_cache is not None:
+                maps = ref_cache.maps(model, ref[s : s + batch_size], lambda r=r: model.encode_ref(r))
+            out.append(torch.sigmoid(model(r, v, maps))[:, 0].float().cpu().numpy())
             fault_point("detect.predict")
     model.train(was_training)
     if not out:

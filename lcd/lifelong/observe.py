@@ -9,6 +9,7 @@ import numpy as np
 
 from lcd.candidates import Candidate, CandidateTruth, candidate_truth, extract_candidates
 from lcd.detect.cscd import CSCDNet
+from lcd.detect.ref_cache import RefFeatureCache
 from lcd.detect.train import predict
 from lcd.evaluate import AlignedRound
 from lcd.lifelong.config import LifelongConfig
@@ -42,11 +43,15 @@ class Observation:
 
 
 def observe(
-    model: CSCDNet, aligned: AlignedRound, cfg: LifelongConfig, filter_scorer: FilterScorer | None = None
+    model: CSCDNet,
+    aligned: AlignedRound,
+    cfg: LifelongConfig,
+    filter_scorer: FilterScorer | None = None,
+    ref_cache: RefFeatureCache | None = None,
 ) -> Observation:
     """Detect on an aligned round and split every frame's change map into candidates."""
     p = aligned.pairs
-    prob = predict(model, p.ref, p.live)
+    prob = predict(model, p.ref, p.live, ref_cache=ref_cache)
     cands: list[Candidate] = []
     frame_of: list[int] = []
     dropped = small = 0

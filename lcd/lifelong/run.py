@@ -34,6 +34,7 @@ from lcd.data.types import Dataset
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import config_hash, detector_config
 from lcd.detect.cscd import CSCDNet
+from lcd.detect.ref_cache import RefFeatureCache
 from lcd.detect.train import predict, retrain_decoder
 from lcd.evaluate import AlignedRound, align_round, score_probabilities
 from lcd.faults import fault_point
@@ -117,6 +118,7 @@ class LifelongRun:
         self.results: list[GenerationResult] = []
         self.model: CSCDNet
         self._model_generation: int | None = None  # the generation ``self.model`` is
+        self._ref_maps = RefFeatureCache()  # reference-branch maps of the reference frames, reused
         self.filter: PriorFilter | None = None
         self.gen1_cached: bool | None = (
             None  # whether generation 1 came from the cache (None: not trained now)
@@ -262,7 +264,7 @@ class LifelongRun:
     def observe(self, round_name: str) -> Observation:
         """The current detector's candidates on drive ``round_name``."""
         scorer = None if self.filter is None else self.filter.score
-        return observe(self.model, self.aligned(round_name), self.cfg, scorer)
+        return observe(self.model, self.aligned(round_name), self.cfg, scorer, self._ref_maps)
 
     def truth(self, obs: Observation) -> list[CandidateTruth]:
         """Ground-truth overlap of an observation's candidates (analysis and oracles only)."""
@@ -399,7 +401,8 @@ class LifelongRun:
     # -- evaluation and metrics ----------------------------------------------------------------
     def evaluate(self, round_name: str) -> Scores:
         a = self.aligned(round_name)
-        return score_probabilities(predict(self.model, a.pairs.ref, a.pairs.live), a, self.cfg.threshold)
+        prob = predict(self.model, a.pairs.ref, a.pairs.live, ref_cache=self._ref_maps)
+        return score_probabilities(prob, a, self.cfg.threshold)
 
     def _finish(self, g: int, round_name: str | None, policy: str, note: dict[str, Any]) -> GenerationResult:
         """Evaluate detector ``g`` and append its metrics line (everything from the knowledge base and ``note``)."""
@@ -426,6 +429,7 @@ class LifelongRun:
         return result
 
     def close(self) -> None:
+        self._ref_maps.clear()
         self.kb.close()
 
     def __enter__(self) -> LifelongRun:
