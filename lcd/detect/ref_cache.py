@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import hashlib
 import weakref
-from collections import OrderedDict
 from collections.abc import Callable
 
 import numpy as np
 import torch
 
 from lcd.detect.cscd import CSCDNet
+from lcd.lru import BytesLRU
 
 __all__ = ["DEFAULT_REF_CACHE_BYTES", "RefFeatureCache"]
 
@@ -32,18 +32,24 @@ class RefFeatureCache:
     """Least-recently-used ``encode_ref`` outputs by (reference weights, batch bytes), at most ``max_bytes``."""
 
     def __init__(self, max_bytes: int = DEFAULT_REF_CACHE_BYTES) -> None:
-        if max_bytes < 0:
-            raise ValueError(f"reference feature cache max_bytes must be >= 0, got {max_bytes}")
-        self.max_bytes = int(max_bytes)
-        self.nbytes = 0
+        self._lru: BytesLRU[list[torch.Tensor]] = BytesLRU(max_bytes, "reference feature cache")
         self.hits = self.misses = 0
-        self._maps: OrderedDict[tuple[str, str], list[torch.Tensor]] = OrderedDict()
         self._digests: weakref.WeakKeyDictionary[CSCDNet, tuple[tuple[int, ...], str]] = (
             weakref.WeakKeyDictionary()
         )
 
     def __len__(self) -> int:
-        return len(self._maps)
+        return len(self._lru)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the maps held."""
+        return self._lru.nbytes
+
+    @property
+    def max_bytes(self) -> int:
+        """The bound on :attr:`nbytes`."""
+        return self._lru.max_bytes
 
     def _weights_digest(self, model: CSCDNet) -> str:
         """SHA-256 of the reference branch's state and device, recomputed when a tensor changed."""
@@ -68,23 +74,15 @@ class RefFeatureCache:
         h = hashlib.sha256(repr((batch.shape, batch.dtype.str)).encode())
         h.update(batch)
         key = (self._weights_digest(model), h.hexdigest())
-        hit = self._maps.get(key)
+        hit = self._lru.get(key)
         if hit is not None:
-            self._maps.move_to_end(key)
             self.hits += 1
             return hit
         self.misses += 1
         maps = compute()
-        size = sum(m.numel() * m.element_size() for m in maps)
-        if size <= self.max_bytes:
-            self._maps[key] = maps
-            self.nbytes += size
-            while self.nbytes > self.max_bytes:
-                _, old = self._maps.popitem(last=False)
-                self.nbytes -= sum(m.numel() * m.element_size() for m in old)
+        self._lru.put(key, maps, sum(m.numel() * m.element_size() for m in maps))
         return maps
 
     def clear(self) -> None:
         """Drop every cached map."""
-        self._maps.clear()
-        self.nbytes = 0
+        self._lru.clear()

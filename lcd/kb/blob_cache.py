@@ -9,10 +9,11 @@ arrays are read-only, shared by every entry that names the blob.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable
 
 import numpy as np
+
+from lcd.lru import BytesLRU
 
 __all__ = ["BlobCache", "DEFAULT_BLOB_CACHE_BYTES"]
 
@@ -23,34 +24,27 @@ class BlobCache:
     """Least-recently-used decoded blobs by SHA-256, at most ``max_bytes`` of arrays (0: off)."""
 
     def __init__(self, max_bytes: int = DEFAULT_BLOB_CACHE_BYTES) -> None:
-        if max_bytes < 0:
-            raise ValueError(f"blob cache max_bytes must be >= 0, got {max_bytes}")
-        self.max_bytes = int(max_bytes)
-        self.nbytes = 0
-        self._arrays: OrderedDict[tuple[str, str], np.ndarray] = OrderedDict()
+        self._lru: BytesLRU[np.ndarray] = BytesLRU(max_bytes, "blob cache")
 
     def __len__(self) -> int:
-        return len(self._arrays)
+        return len(self._lru)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays held."""
+        return self._lru.nbytes
 
     def get(self, sha: str, kind: str, read: Callable[[], np.ndarray]) -> np.ndarray:
         """The decoded blob ``sha`` of ``kind``, from the cache or else from ``read()`` (then kept)."""
-        key = (sha, kind)
-        arr = self._arrays.get(key)
+        arr = self._lru.get((sha, kind))
         if arr is not None:
-            self._arrays.move_to_end(key)
             return arr
         arr = read()
-        if arr.nbytes > self.max_bytes:
-            return arr
-        arr.flags.writeable = False
-        self._arrays[key] = arr
-        self.nbytes += arr.nbytes
-        while self.nbytes > self.max_bytes:
-            _, old = self._arrays.popitem(last=False)
-            self.nbytes -= old.nbytes
+        if arr.nbytes <= self._lru.max_bytes:
+            arr.flags.writeable = False
+            self._lru.put((sha, kind), arr, arr.nbytes)
         return arr
 
     def clear(self) -> None:
         """Drop every cached blob."""
-        self._arrays.clear()
-        self.nbytes = 0
+        self._lru.clear()
