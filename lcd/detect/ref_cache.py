@@ -54,6 +54,9 @@ class RefFeatureCache:
     def _weights_digest(self, model: CSCDNet) -> str:
         """SHA-256 of the reference branch's state and device, recomputed when a tensor changed."""
         tensors = [*model.encoder_ref.parameters(), *model.encoder_ref.buffers()]
+        # torch bumps a tensor's ``_version`` on every in-place write (optimiser steps, load_state_dict),
+        # so the stamp tells whether the weights hashed last time may have changed; a copied model
+        # has new storage, so it is hashed once and then hits the same maps as the original
         stamp = tuple(x for t in tensors for x in (t.data_ptr(), t._version))
         known = self._digests.get(model)
         if known is not None and known[0] == stamp:
