@@ -12,6 +12,25 @@ import numpy as np
 Mesh = tuple[list[list[float]], list[int], list[list[float]], list[list[float]]]
 """(vertices, indices, normals, uvs) as pybullet's createVisualShape(GEOM_MESH) takes them."""
 
+_PERMANENT: dict[int, object] = {}
+
+
+def _permanent(obj: list) -> list:
+    """Mark ``obj`` (a template list that lives as long as the process, never modified) as permanent."""
+    _PERMANENT[id(obj)] = obj  # held here, so its id is never reused
+    return obj
+
+
+def is_permanent(obj: object) -> bool:
+    """Whether ``obj`` is one of this module's permanent template lists (shared, never modified).
+
+    ``lcd.sim.world`` hands these to pybullet as they are: pybullet keeps a
+    reference to every list it is given, which costs nothing for a list that
+    lives as long as the process anyway.
+    """
+    return _PERMANENT.get(id(obj)) is obj
+
+
 # Each face: (normal, u axis, v axis); the face spans +-half extents along u and v.
 _FACES = (
     ((0, 0, 1), (1, 0, 0), (0, 1, 0)),
@@ -40,8 +59,9 @@ def _box_template() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, lis
 
 
 _BOX_SIGNS, _BOX_NORMALS, _BOX_UV, _BOX_AXES, _BOX_IDX = _box_template()
-_BOX_NORMALS_LIST = _BOX_NORMALS.tolist()
-_BOX_UV_LIST = _BOX_UV.tolist()
+_permanent(_BOX_IDX)
+_BOX_NORMALS_LIST = _permanent(_BOX_NORMALS.tolist())
+_BOX_UV_LIST = _permanent(_BOX_UV.tolist())
 
 
 def box_mesh(half: tuple[float, float, float], tile: float | None) -> Mesh:
@@ -116,7 +136,7 @@ def _atlas_template(
     _, idx, normals, uvs = merge_meshes(
         [(with_uv_rect(unit[shape], *rect), (0.0, 0.0, 0.0), 0.0) for shape, rect in arrangement]
     )
-    return idx, normals, uvs
+    return _permanent(idx), _permanent(normals), _permanent(uvs)
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -168,7 +188,7 @@ def prism_mesh(radius: float, length: float, sides: int = 6) -> Mesh:
     mesh this size, and at the simulator's resolutions a hexagon reads as round.
     """
     verts, idx, normals, uvs = _prism_template(sides)
-    return (verts * np.array([length, radius, radius])).tolist(), list(idx), normals, uvs
+    return (verts * np.array([length, radius, radius])).tolist(), idx, normals, uvs
 
 
 def _prism_template(sides: int) -> tuple[np.ndarray, list[int], list[list[float]], list[list[float]]]:
@@ -177,7 +197,7 @@ def _prism_template(sides: int) -> tuple[np.ndarray, list[int], list[list[float]
         raise ValueError(f"a prism needs at least 3 sides, got {sides}")
     if sides not in _PRISMS:
         v, i, n, uv = _unit_prism(sides)
-        _PRISMS[sides] = (np.asarray(v), i, n, uv)
+        _PRISMS[sides] = (np.asarray(v), _permanent(i), _permanent(n), _permanent(uv))
     return _PRISMS[sides]
 
 
@@ -242,7 +262,12 @@ def _repeated_box_template(k: int) -> tuple[Callable, Callable, list[int], list[
     pick_corners = operator.itemgetter(*(8 * copies + _CORNER_OF.ravel()[None, :]).ravel().tolist())
     pick_faces = operator.itemgetter(*(6 * copies + _FACE_OF.ravel()[None, :]).ravel().tolist())
     idx = np.asarray(_BOX_IDX)[None, :] + len(_BOX_SIGNS) * copies
-    return pick_corners, pick_faces, idx.reshape(-1).tolist(), np.tile(_BOX_UV, (k, 1)).tolist()
+    return (
+        pick_corners,
+        pick_faces,
+        _permanent(idx.reshape(-1).tolist()),
+        _permanent(np.tile(_BOX_UV, (k, 1)).tolist()),
+    )
 
 
 def with_uv_rect(mesh: Mesh, u0: float, v0: float, u1: float, v1: float) -> Mesh:

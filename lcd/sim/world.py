@@ -17,7 +17,7 @@ from lcd.seeding import child_rng
 from lcd.sim.camera import projection_matrix, view_matrix
 from lcd.sim.config import SimConfig
 from lcd.sim.layout import Layout, Part
-from lcd.sim.meshes import box_mesh, prism_mesh
+from lcd.sim.meshes import box_mesh, is_permanent, prism_mesh
 from lcd.sim.textures import make_texture
 
 TEXTURE_SIZE = 128  # pixels, every generated texture
@@ -31,8 +31,8 @@ class _MeshLists:
     and never gives them back, so fresh lists per call are never freed
     (about 0.1 MiB per drive; docs/reliability.md). Here each call copies its
     numbers into lists kept for the process (a fixed set: one outer list per
-    argument and length, inner rows shared between lengths), so what pybullet
-    holds stops growing; it reads the numbers during the call only, so the
+    argument and length, inner rows shared between lengths; the meshes'
+    permanent templates go as they are), so what pybullet holds stops growing; it reads the numbers during the call only, so the
     shapes are the same. A lock keeps two threads' calls apart.
     """
 
@@ -42,7 +42,13 @@ class _MeshLists:
         self.lock = threading.Lock()
 
     def rows(self, name: str, values: list[list[float]]) -> list[list[float]]:
-        """``values`` (rows of numbers) in the kept lists of argument ``name``."""
+        """``values`` (rows of numbers) in the kept lists of argument ``name``.
+
+        A permanent template list (``lcd.sim.meshes.is_permanent``) lives as
+        long as the process anyway: it goes to pybullet as it is.
+        """
+        if is_permanent(values):
+            return values
         outer = self._outer.get((name, len(values)))
         if outer is None:
             pool = self._rows[name]
@@ -53,7 +59,9 @@ class _MeshLists:
         return outer
 
     def flat(self, name: str, values: list[int]) -> list[int]:
-        """``values`` (a flat list) in the kept list of argument ``name`` and this length."""
+        """``values`` (a flat list) in the kept list of argument ``name`` and this length (permanent: itself)."""
+        if is_permanent(values):
+            return values
         outer = self._outer.get((name, len(values)))
         if outer is None:
             outer = self._outer[(name, len(values))] = list(values)

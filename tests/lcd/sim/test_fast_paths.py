@@ -234,3 +234,26 @@ def test_instance_ids_ignore_the_links_of_static_bodies():
     assert set(np.unique(inst)) == {0, 1, 2}
     assert not inst[robot_links].any()
     assert math.isclose(float((inst > 0).mean()), float(((seg & 0xFFFFFF) == world._objects_body).mean()))
+
+
+def test_permanent_mesh_templates_go_to_pybullet_as_they_are():
+    """Shared template lists (normals, uvs, indices) are handed over as they are; fresh lists are copied."""
+    from lcd.sim.meshes import atlas_mesh, box_mesh, is_permanent, prism_mesh
+    from lcd.sim.world import _MeshLists
+
+    verts, idx, normals, uvs = box_mesh((0.1, 0.2, 0.3), None)
+    assert is_permanent(idx) and is_permanent(normals) and is_permanent(uvs)
+    assert not is_permanent(verts)
+    assert not is_permanent(box_mesh((0.1, 0.2, 0.3), 1.0)[3])  # tiled uvs depend on the size
+    assert not is_permanent(list(normals))  # equal values, another list
+    for mesh in (
+        prism_mesh(0.01, 0.1),
+        atlas_mesh([("box", (0.1, 0.1, 0.1), (0.0, 0.0, 0.0), (0, 0, 1, 1))]),
+    ):
+        assert not is_permanent(mesh[0]) and all(is_permanent(a) for a in mesh[1:])
+    kept = _MeshLists()
+    assert kept.rows("normals", normals) is normals
+    assert kept.flat("indices", idx) is idx
+    copied = kept.rows("vertices", verts)
+    assert copied is not verts and copied == verts
+    assert kept.rows("vertices", verts) is copied  # the same kept list again
