@@ -48,6 +48,7 @@ def _normal_quantiles() -> np.ndarray:
 # 256 equally likely values of a standard normal (its mid-quantiles): one random
 # byte picks one, about ten times cheaper than drawing a float normal per pixel.
 _QUANTILES = _normal_quantiles()
+_LEVELS = np.arange(256, dtype=np.float64)  # the 8-bit levels, for the gain table
 
 
 @dataclass(frozen=True)
@@ -64,11 +65,14 @@ class Sensor:
 
     @cached_property
     def _gain_lut(self) -> np.ndarray:
-        return np.clip(np.rint(np.arange(256, dtype=np.float64) * self.gain), 0, 255).astype(np.uint8)
+        gained = np.rint(_LEVELS * self.gain)
+        return np.minimum(np.maximum(gained, 0.0, out=gained), 255.0, out=gained).astype(np.uint8)
 
     @cached_property
-    def _noise_levels(self) -> np.ndarray:
-        return np.rint(_QUANTILES * self.noise_std).astype(np.int16)
+    def _noise_luts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The noise of each random byte as two uint8 tables: its positive part and its negative part."""
+        levels = np.rint(_QUANTILES * self.noise_std).astype(np.int16)
+        return np.maximum(levels, 0).astype(np.uint8), np.maximum(-levels, 0).astype(np.uint8)
 
     def apply(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The noisy uint8 image the camera records of the rendered ``rgb`` (H, W, 3).
@@ -81,8 +85,11 @@ class Sensor:
         if not self.noise_std > 0:
             return cv2.LUT(rgb, self._gain_lut).reshape(shape)
         draws = random_bytes(rng, rgb.size).reshape(rgb.shape)
-        noise = cv2.LUT(draws, self._noise_levels)  # int16
-        return cv2.add(cv2.LUT(rgb, self._gain_lut), noise, dtype=cv2.CV_8U).reshape(shape)  # saturates
+        up, down = self._noise_luts
+        # saturate(gained + noise) in uint8: a pixel's noise is all up or all down, so adding its
+        # positive part and then subtracting its negative part (each saturating) is the same
+        gained = cv2.add(cv2.LUT(rgb, self._gain_lut), cv2.LUT(draws, up))
+        return cv2.subtract(gained, cv2.LUT(draws, down)).reshape(shape)
 
 
 def random_bytes(rng: np.random.Generator, n: int) -> np.ndarray:
