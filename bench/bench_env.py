@@ -95,6 +95,8 @@ def main() -> None:
                          "thread count is used while steps run at --threads (timing only: the steps' "
                          "numbers then belong to neither thread count)")
     args = ap.parse_args()
+    if args.resets < 0 or args.steps < 1 or args.rounds < 1:
+        ap.error(f"need --resets >= 0, --steps >= 1, --rounds >= 1; got {args.resets}, {args.steps}, {args.rounds}")
     step_threads = args.threads if args.threads is not None else torch.get_num_threads()
     reset_threads = args.gen1_threads if args.gen1_threads is not None else step_threads
 
@@ -148,9 +150,10 @@ def main() -> None:
     print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
           f"threads={step_threads} (resets {reset_threads}) budget={args.budget} lifelong={kwargs.get('lifelong', {})}")
     print(f"first reset: {first:.2f} s (generation 1 {'from the cache' if cached else 'trained'})")
-    print(
-        f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})"
-    )
+    if resets:
+        print(f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})")
+    else:
+        print("reset median: not measured (--resets 0)")
     print(
         f"step median over {len(steps)}: {med(steps):.2f} s  (all: {', '.join(f'{x:.2f}' for x in steps)})  target < 3 s"
     )
