@@ -7,9 +7,12 @@ STAMP := $(VENV)/.installed
 .PHONY: demo test test-slow bench lint clean learned-agents
 
 $(STAMP): pyproject.toml
+	@echo "[1/3] install: creating $(VENV) (once per clone)"
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	# torch first, pinned to the CPU build on this machine's disk (plain `torch` pulls CUDA).
+	@echo "[2/3] install: torch 2.13.0 (CPU build)"
 	$(PY) -m pip install --quiet torch==2.13.0
+	@echo "[3/3] install: lcd with its extras (dev, rl, ray)"
 	$(PY) -m pip install --quiet -e '.[dev,rl,ray]'
 	touch $(STAMP)
 
@@ -17,6 +20,7 @@ $(STAMP): pyproject.toml
 # the shipped learned agents among them (their fold 0 never trained on seed 0).
 DEMO_AGENTS ?= paper,generic-only,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv
 demo: $(STAMP)
+	@echo "demo: the living room's generation 1 (a few minutes on 2 cores the first time, then cached in runs/cache), then 12 episodes"
 	$(VENV)/bin/lcd compare --preset quick --datasets LR-1,LR-2 --seeds 0 --agents $(DEMO_AGENTS) \
 		--episode-threads 1 --cache runs/cache --out runs/demo
 	@echo "The full comparison (8 datasets x 3 seeds, 2 episodes at a time; about 35 min here with cached generation-1 detectors):"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -215,6 +216,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="torch CPU threads (default: torch's choice; results are bit-identical only for the same count)",
     )
+    parser.add_argument(
+        "--gen1-threads",
+        type=int,
+        default=None,
+        help="torch threads of every generation-1 training (default: $LCD_GEN1_THREADS or 2, whatever "
+        "--threads says; part of the cache key)",
+    )
+    parser.add_argument(
+        "--device",
+        choices=("auto", "cpu", "cuda"),
+        default=None,
+        help="torch device of the detector (default auto: CUDA when available; sets $LCD_DEVICE for workers)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("sim", help="render a simulated workspace as a folder dataset with a contact sheet")
     sim.add_argument(
@@ -325,6 +339,22 @@ def main(argv: list[str] | None = None) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
+    if args.gen1_threads is not None:
+        if args.gen1_threads < 1:
+            print(f"lcd: error: --gen1-threads must be >= 1, got {args.gen1_threads}", file=sys.stderr)
+            return 2
+        os.environ["LCD_GEN1_THREADS"] = str(args.gen1_threads)  # read by lcd.generic, inherited by workers
+    if args.device is not None:
+        from lcd.device import DEVICE_ENV, get_device
+
+        os.environ[DEVICE_ENV] = args.device
+        try:
+            get_device()
+        except ValueError as exc:
+            print(f"lcd: error: --device: {exc}", file=sys.stderr)
+            return 2
+    if getattr(args, "quiet", False):
+        os.environ["LCD_PROGRESS"] = "0"  # generation-1 progress lines, here and in workers
     try:
         return int(args.func(args))
     except (ValueError, FileExistsError, RuntimeError) as exc:

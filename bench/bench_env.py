@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import statistics
 import time
 from collections import defaultdict
@@ -30,6 +31,7 @@ import torch
 import lcd.lifelong.observe as observe_mod
 import lcd.lifelong.run as run_mod
 import lcd_env  # noqa: F401  (registers the ids)
+from lcd.generic import gen1_threads
 
 TIMERS: dict[str, float] = defaultdict(float)
 
@@ -91,19 +93,20 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=None,
                     help="torch threads (default: torch's choice); the cached generation 1 must match")
     ap.add_argument("--gen1-threads", type=int, default=None,
-                    help="torch threads during resets only, so that the generation 1 cached at that "
-                         "thread count is used while steps run at --threads (timing only: the steps' "
-                         "numbers then belong to neither thread count)")
+                    help="torch threads of generation-1 training (sets LCD_GEN1_THREADS; default: its "
+                         "value or 2), so that a generation 1 cached at that count is used")
     args = ap.parse_args()
     if args.resets < 0 or args.steps < 1 or args.rounds < 1:
         ap.error(f"need --resets >= 0, --steps >= 1, --rounds >= 1; got {args.resets}, {args.steps}, {args.rounds}")
+    if args.gen1_threads is not None:
+        if args.gen1_threads < 1:
+            ap.error(f"--gen1-threads must be >= 1, got {args.gen1_threads}")
+        os.environ["LCD_GEN1_THREADS"] = str(args.gen1_threads)
     step_threads = args.threads if args.threads is not None else torch.get_num_threads()
-    reset_threads = args.gen1_threads if args.gen1_threads is not None else step_threads
+    torch.set_num_threads(step_threads)
 
     def reset() -> None:
-        torch.set_num_threads(reset_threads)
         env.reset(seed=args.seed)
-        torch.set_num_threads(step_threads)
 
     env_id = {"tiny": "LCD-Tiny-v0", "quick": "LCD-v0"}.get(args.preset, "LCD-v0")
     kwargs: dict[str, Any] = {
@@ -148,7 +151,7 @@ def main() -> None:
 
     med = statistics.median
     print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
-          f"threads={step_threads} (resets {reset_threads}) budget={args.budget} lifelong={kwargs.get('lifelong', {})}")
+          f"threads={step_threads} (generation 1: {gen1_threads()}) budget={args.budget} lifelong={kwargs.get('lifelong', {})}")
     print(f"first reset: {first:.2f} s (generation 1 {'from the cache' if cached else 'trained'})")
     if resets:
         print(f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})")

@@ -3,11 +3,14 @@ frames and a generic object bank, cached on disk by the hash of everything that 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
 import os
-from collections.abc import Sequence
+import sys
+import time
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict
 from pathlib import Path
 
@@ -46,21 +49,74 @@ GENERIC_SYNTH = SynthConfig(
 )
 
 
+GEN1_THREADS_ENV = "LCD_GEN1_THREADS"
+DEFAULT_GEN1_THREADS = 2
+"""Torch threads of a generation-1 training unless ``LCD_GEN1_THREADS`` says otherwise.
+
+Fixed rather than the machine's core count, so that one seed gives one
+detector on every machine with the same CPU kind; both cores of a 2-core
+machine, whatever thread count the episodes that need it run at."""
+
+TRAINER_VERSION = 2
+"""Bumped whenever the training code changes a detector's bytes (2: the correlation's
+written-out gradient); part of the cache key, so an older file is never served as current."""
+
+
+def gen1_threads() -> int:
+    """The torch thread count of generation-1 training: ``$LCD_GEN1_THREADS`` or 2."""
+    raw = os.environ.get(GEN1_THREADS_ENV)
+    if raw is None or raw == "":
+        return DEFAULT_GEN1_THREADS
+    try:
+        n = int(raw)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"{GEN1_THREADS_ENV} must be an integer >= 1, got {raw!r}")
+    return n
+
+
+@contextlib.contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with ``n`` torch threads, then restore the caller's count."""
+    before = torch.get_num_threads()
+    if n != before:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != before:
+            torch.set_num_threads(before)
+
+
+PROGRESS_ENV = "LCD_PROGRESS"
+
+
+def _say(progress: bool | None, text: str) -> None:
+    if progress is not False:
+        print(text, file=sys.stderr, flush=True)
+
+
 def generation1_key(
     references: np.ndarray,
     priors: Sequence[ObjectPrior],
     detector: DetectorConfig,
     synth: SynthConfig,
     seed: int,
+    threads: int | None = None,
 ) -> str:
-    """sha256 of everything that determines a generation-1 detector."""
+    """sha256 of everything that determines a generation-1 detector.
+
+    ``threads``: the torch threads it trains at (default :func:`gen1_threads`);
+    CPU training is bit-identical only for the same count, so it is part of the key.
+    """
     h = hashlib.sha256()
-    # CPU training is bit-identical only for the same thread count: it is part of the key.
     ident = {
         "detector": config_hash(generation1_view(detector)),
         "synth": asdict(synth),
         "seed": seed,
-        "threads": torch.get_num_threads(),
+        "threads": gen1_threads() if threads is None else threads,
+        "trainer": TRAINER_VERSION,
     }
     h.update(json.dumps(ident, sort_keys=True).encode())
     h.update(np.ascontiguousarray(references).tobytes())
@@ -79,7 +135,8 @@ def generic_detector(
     seed: int,
     synth: SynthConfig = GENERIC_SYNTH,
     cache_dir: str | os.PathLike[str] | None = None,
-    progress: bool = True,
+    progress: bool | None = True,
+    threads: int | None = None,
 ) -> tuple[CSCDNet, bool]:
     """(generation-1 detector, whether it came from the cache).
 
@@ -91,15 +148,22 @@ def generic_detector(
         synth: synthesis parameters.
         cache_dir: where trained detectors are kept, named by ``generation1_key``;
             None trains every time.
-        progress: show a progress bar while training.
+        progress: True: a progress bar (steps, loss, time left) and a line on stderr
+            before and after training; None: the lines, and the bar only when stderr is a
+            terminal; False: neither. ``LCD_PROGRESS=0`` turns both off (``lcd --quiet``).
+        threads: torch threads of the training (default :func:`gen1_threads`, 2);
+            the caller's thread count is restored afterwards.
     """
+    threads = gen1_threads() if threads is None else threads
+    if threads < 1:
+        raise ValueError(f"generation-1 threads must be >= 1, got {threads}")
     if references.ndim != 4 or references.shape[1:3] != (detector.height, detector.width):
         raise ValueError(
             f"reference frames {references.shape} do not match the detector input {detector.height}x{detector.width}"
         )
     path = None
     if cache_dir is not None:
-        path = Path(cache_dir) / f"gen1-{generation1_key(references, priors, detector, synth, seed)[:32]}.pt"
+        path = Path(cache_dir) / f"gen1-{generation1_key(references, priors, detector, synth, seed, threads)[:32]}.pt"
         if path.exists():
             model, stored, _ = load_checkpoint(path)
             diff = [f for f in differing_fields(stored, detector) if f not in RETRAIN_ONLY_FIELDS]
@@ -108,10 +172,20 @@ def generic_detector(
             model.cfg = detector  # the retrain-only fields follow the caller's config
             log.info("generation-1 detector from cache %s", path)
             return model, True
-    model = train_generation1(detector, make_sampler(references, priors, synth), seed, progress=progress)
+    if os.environ.get(PROGRESS_ENV) == "0":
+        progress = False
+    where = f", to be cached as {path}" if path is not None else " (no cache folder: not kept)"
+    _say(progress, f"lcd: training generation 1 (seed {seed}): {detector.gen1_iterations} steps at "
+                   f"{threads} torch thread(s){where}")  # fmt: skip
+    t0 = time.perf_counter()
+    bar = progress if progress is not None else sys.stderr.isatty()
+    with torch_threads(threads):
+        model = train_generation1(detector, make_sampler(references, priors, synth), seed, progress=bar)
+    seconds = time.perf_counter() - t0
+    _say(progress, f"lcd: generation 1 trained in {seconds / 60:.1f} min")
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        save_checkpoint(
-            path, model, detector, {"seed": seed, "synth": asdict(synth), "n_refs": int(len(references))}
-        )
+        extra = {"seed": seed, "synth": asdict(synth), "n_refs": int(len(references)), "threads": threads,
+                 "trainer": TRAINER_VERSION, "seconds": round(seconds, 1)}  # fmt: skip
+        save_checkpoint(path, model, detector, extra)
     return model, False

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +30,14 @@ __all__ = [
 _LOSSES = ("bce_dice", "focal")
 _DECODER_FINE = ("convs", "corr_readout")
 _CACHE_DTYPES = ("float16", "float32")
+_GEN1_SCHEDULES = ("constant", "cosine")
+# fields added after checkpoints existed: left out of to_dict (and so of the hash) at these values
+_LEGACY_DEFAULTS: dict[str, Any] = {
+    "decoder_fine": "convs",
+    "gen1_lr": None,
+    "gen1_schedule": "constant",
+    "gen1_warmup": 0.0,
+}
 
 
 @dataclass(frozen=True)
@@ -59,6 +68,11 @@ class DetectorConfig:
     weight_decay: float = 0.0  # Adam (L2) weight decay
     batch_size: int = 8  # pairs per optimisation step
     gen1_iterations: int = 100  # optimisation steps of generation 1 (whole network)
+    gen1_lr: float | None = None  # generation 1's (peak) Adam rate; None: lr
+    # generation 1's rate over its steps: "constant", or "cosine" (linear warm-up over the first
+    # gen1_warmup of the steps from 0 to gen1_lr, then half a cosine down to 0)
+    gen1_schedule: str = "constant"
+    gen1_warmup: float = 0.0  # fraction of generation 1's steps spent warming up ("cosine")
     retrain_iterations: int = 30  # optimisation steps of each decoder retraining
     cache_dtype: str = "float16"  # storage dtype of the retraining feature cache
 
@@ -97,20 +111,42 @@ class DetectorConfig:
             raise ValueError(f"focal_alpha must be in [0, 1], got {self.focal_alpha}")
         if self.decoder_fine not in _DECODER_FINE:
             raise ValueError(f"unknown decoder_fine {self.decoder_fine!r}; valid: {', '.join(_DECODER_FINE)}")
+        if self.gen1_lr is not None and not self.gen1_lr > 0:
+            raise ValueError(f"gen1_lr must be > 0 or None, got {self.gen1_lr}")
+        if self.gen1_schedule not in _GEN1_SCHEDULES:
+            raise ValueError(f"unknown gen1_schedule {self.gen1_schedule!r}; valid: {', '.join(_GEN1_SCHEDULES)}")
+        if not 0.0 <= self.gen1_warmup < 1.0:
+            raise ValueError(f"gen1_warmup must be in [0, 1), got {self.gen1_warmup}")
+        if self.gen1_schedule == "constant" and self.gen1_warmup != 0.0:
+            raise ValueError(f"gen1_warmup {self.gen1_warmup} needs gen1_schedule 'cosine'")
         if self.cache_dtype not in _CACHE_DTYPES:
             raise ValueError(f"unknown cache_dtype {self.cache_dtype!r}; valid: {_CACHE_DTYPES}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dict (tuples become lists).
 
-        ``decoder_fine`` is left out while "convs", so configs (and the hashes and
-        checkpoints made of them) from before that field keep their identity.
+        Fields added later (``decoder_fine``, the ``gen1_*`` schedule) are left
+        out while they hold the value that means the old behaviour, so configs
+        (and the hashes and checkpoints made of them) from before them keep
+        their identity.
         """
         items = dataclasses.asdict(self).items()
         out = {k: list(v) if isinstance(v, tuple) else v for k, v in items}
-        if out["decoder_fine"] == "convs":
-            del out["decoder_fine"]
+        for name, legacy in _LEGACY_DEFAULTS.items():
+            if out[name] == legacy:
+                del out[name]
         return out
+
+    def gen1_rate(self, iteration: int) -> float:
+        """Generation 1's Adam rate at step ``iteration`` (0-based) of ``gen1_iterations``."""
+        peak = self.lr if self.gen1_lr is None else self.gen1_lr
+        if self.gen1_schedule == "constant":
+            return peak
+        warm = int(round(self.gen1_warmup * self.gen1_iterations))
+        if iteration < warm:
+            return peak * (iteration + 1) / warm
+        rest = max(1, self.gen1_iterations - warm)
+        return peak * 0.5 * (1.0 + math.cos(math.pi * (iteration - warm) / rest))
 
     @staticmethod
     def from_dict(data: dict[str, Any]) -> DetectorConfig:

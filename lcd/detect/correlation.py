@@ -10,7 +10,12 @@ feature-map pixels) the output channel holds
 with ``f2`` zero outside the map. Channels are ordered row-major over
 ``(dy, dx)``: ``k = iy * n + ix`` with ``n = 2 * (d // s) + 1``. There is no CUDA
 extension: the layer loops over the ``n * n`` displacements, each one a
-slice-multiply-mean on the whole batch, which autograd differentiates.
+slice-multiply-mean on the whole batch. Its backward is written out
+(:class:`_CorrelationFunction`): autograd's own gradient of the loop allocates
+and zero-fills a full-size tensor per displacement and slice (212 of them at
+the quick preset), which was about half of a generation-1 training step; the
+written one accumulates both gradients in place, one fused multiply-add per
+displacement and input. The forward is the same loop either way.
 """
 
 from __future__ import annotations
@@ -54,16 +59,62 @@ def correlation(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int, strid
             f"correlation needs two (B, C, H, W) maps of one shape, got {tuple(f1.shape)} "
             f"and {tuple(f2.shape)}"
         )
-    _, c, h, w = f1.shape
     r = max_displacement // stride * stride  # largest displacement actually on the grid
-    f2p = F.pad(f2, (r, r, r, r))  # (B, C, H + 2r, W + 2r), zeros outside
+    if torch.is_grad_enabled() and (f1.requires_grad or f2.requires_grad):
+        return _CorrelationFunction.apply(f1, f2, r, stride)
+    return _forward(f1, F.pad(f2, (r, r, r, r)), r, stride)
+
+
+def _windows(r: int, stride: int, h: int, w: int) -> list[tuple[slice, slice]]:
+    """The (rows, cols) window of the padded second map for every displacement, row-major."""
+    grid = range(-r, r + 1, stride)
+    return [(slice(r + dy, r + dy + h), slice(r + dx, r + dx + w)) for dy in grid for dx in grid]
+
+
+def _forward(f1: torch.Tensor, f2p: torch.Tensor, r: int, stride: int) -> torch.Tensor:
+    """(B, D, H, W) cost volume of ``f1`` against ``f2p`` (``f2`` zero-padded by ``r``)."""
+    _, c, h, w = f1.shape
     scale = 1.0 / c
     out = []
-    for dy in range(-r, r + 1, stride):
-        for dx in range(-r, r + 1, stride):
-            shifted = f2p[:, :, r + dy : r + dy + h, r + dx : r + dx + w]  # (B, C, H, W)
-            out.append((f1 * shifted).sum(dim=1) * scale)  # (B, H, W)
+    for rows, cols in _windows(r, stride, h, w):
+        shifted = f2p[:, :, rows, cols]  # (B, C, H, W)
+        out.append((f1 * shifted).sum(dim=1) * scale)  # (B, H, W)
     return torch.stack(out, dim=1)  # (B, D, H, W)
+
+
+class _CorrelationFunction(torch.autograd.Function):
+    """The correlation with its gradient written out (same forward as :func:`_forward`).
+
+    For output channel k with window ``(rows, cols)`` of the padded ``f2p``:
+    ``d f1 += g_k * f2p[rows, cols] / C`` and ``d f2p[rows, cols] += g_k * f1 / C``,
+    accumulated in place; ``d f2`` is the centre of ``d f2p``.
+    """
+
+    @staticmethod
+    def forward(ctx, f1: torch.Tensor, f2: torch.Tensor, r: int, stride: int) -> torch.Tensor:  # type: ignore[override]
+        f2p = F.pad(f2, (r, r, r, r))  # (B, C, H + 2r, W + 2r), zeros outside
+        ctx.save_for_backward(f1, f2p)
+        ctx.r, ctx.stride = r, stride
+        return _forward(f1, f2p, r, stride)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad: torch.Tensor):  # type: ignore[override]
+        f1, f2p = ctx.saved_tensors
+        r, stride = ctx.r, ctx.stride
+        _, c, h, w = f1.shape
+        need1, need2 = ctx.needs_input_grad[0], ctx.needs_input_grad[1]
+        # (D, B, 1, H, W): each displacement's gradient contiguous, broadcast over the channels
+        g = (grad * (1.0 / c)).transpose(0, 1).contiguous().unsqueeze(2)
+        d1 = torch.zeros_like(f1) if need1 else None
+        d2p = torch.zeros_like(f2p) if need2 else None
+        for k, (rows, cols) in enumerate(_windows(r, stride, h, w)):
+            if d1 is not None:
+                d1.addcmul_(g[k], f2p[:, :, rows, cols])
+            if d2p is not None:
+                d2p[:, :, rows, cols].addcmul_(g[k], f1)
+        d2 = d2p[:, :, r : r + h, r : r + w] if d2p is not None else None
+        return d1, d2, None, None
 
 
 class Correlation(nn.Module):

@@ -24,8 +24,11 @@ from __future__ import annotations
 import contextlib
 import copy
 import os
+import queue
+import threading
 import warnings
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 import torch
@@ -42,7 +45,7 @@ from lcd.device import get_device
 from lcd.faults import fault_point
 from lcd.seeding import child_rng, child_seed
 
-__all__ = ["Sampler", "build_detector", "predict", "retrain_decoder", "train_generation1"]
+__all__ = ["Sampler", "build_detector", "BatchPrefetcher", "predict", "retrain_decoder", "train_generation1"]
 
 Sampler = Callable[[np.random.Generator, int], PairBatch]
 """``sampler(rng, batch_size) -> PairBatch`` of ``batch_size`` synthetic pairs."""
@@ -110,8 +113,11 @@ def _optimise(
     step_loss: Callable[[int], torch.Tensor],
     desc: str,
     progress: bool,
+    rate: Callable[[int], float] | None = None,
 ) -> None:
     """Adam over ``params`` for ``iterations`` steps of ``step_loss(iteration)``.
+
+    ``rate(iteration)`` sets the learning rate of each step (default: ``cfg.lr`` throughout).
 
     Raises:
         FloatingPointError: a loss is NaN or infinite (training stops before that step).
@@ -121,6 +127,9 @@ def _optimise(
     bar = tqdm(range(iterations), desc=desc, disable=not progress, leave=False)
     point = "train.gen1" if desc == "gen-1" else "train.retrain"
     for it in bar:
+        if rate is not None:
+            for group in opt.param_groups:
+                group["lr"] = rate(it)
         loss = step_loss(it)
         value = float(loss.detach())
         if not np.isfinite(value):
@@ -146,6 +155,55 @@ def _check_finite(model: CSCDNet, cfg: DetectorConfig, desc: str, iterations: in
             )
 
 
+class BatchPrefetcher(Iterator[PairBatch]):
+    """``make()`` called ``count`` times in order in one background thread, at most ``depth`` ahead.
+
+    The batches (and so the sampler's random stream) are exactly those of
+    ``count`` calls in the caller's thread; synthesis (numpy and OpenCV, which
+    release the GIL) overlaps the training step. An exception in ``make`` is
+    raised by the ``next`` that would have returned its batch. ``close()``
+    stops the thread (it finishes the call in progress).
+    """
+
+    def __init__(self, make: Callable[[], PairBatch], count: int, depth: int = 2) -> None:
+        self._queue: queue.Queue[tuple[bool, Any]] = queue.Queue(maxsize=depth)
+        self._stop = threading.Event()
+        self._left = count
+        self._thread = threading.Thread(target=self._run, args=(make, count), daemon=True)
+        self._thread.start()
+
+    def _run(self, make: Callable[[], PairBatch], count: int) -> None:
+        for _ in range(count):
+            if self._stop.is_set():
+                return
+            try:
+                item: tuple[bool, Any] = (True, make())
+            except BaseException as exc:  # noqa: BLE001 (re-raised in the consumer)
+                item = (False, exc)
+            while not self._stop.is_set():
+                try:
+                    self._queue.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            if not item[0]:
+                return
+
+    def __next__(self) -> PairBatch:
+        if self._left <= 0:
+            raise StopIteration
+        ok, value = self._queue.get()
+        self._left -= 1
+        if not ok:
+            self._left = 0
+            raise value
+        return value
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
 def train_generation1(
     config: DetectorConfig,
     sampler: Sampler,
@@ -157,10 +215,13 @@ def train_generation1(
 ) -> CSCDNet:
     """Train the whole detector on ``config.gen1_iterations`` freshly sampled batches.
 
+    The learning rate follows ``config.gen1_rate`` (constant, or warm-up and cosine).
+
     Args:
         config: detector config (architecture and training budget).
         sampler: ``sampler(rng, batch_size) -> PairBatch``; called once per step
-            with the stream ``child_rng(seed, "detect", "gen1", "batches")``.
+            with the stream ``child_rng(seed, "detect", "gen1", "batches")``, in a
+            background thread (:class:`BatchPrefetcher`) so that synthesis overlaps the step.
         seed: run seed.
         progress: show a tqdm bar.
         device: torch device or preference (default: auto).
@@ -175,9 +236,10 @@ def train_generation1(
     dev = next(model.parameters()).device
     rng = child_rng(seed, "detect", "gen1", "batches")
     size = (config.height, config.width)
+    batches = BatchPrefetcher(lambda: sampler(rng, config.batch_size), config.gen1_iterations)
 
     def step(it: int) -> torch.Tensor:
-        batch = sampler(rng, config.batch_size)
+        batch = next(batches)
         _check_batch(batch, config, config.batch_size, f"sampler batch {it}")
         ref, live = images_to_tensor(batch.ref, dev), images_to_tensor(batch.live, dev)
         logits = model.decode(model.encode(ref, live), size)  # (B, 1, H, W)
@@ -186,8 +248,12 @@ def train_generation1(
         )
 
     model.train()
-    with _seeded_torch(child_seed(seed, "detect", "gen1", "torch"), dev):
-        _optimise(list(model.parameters()), config, config.gen1_iterations, step, "gen-1", progress)
+    try:
+        with _seeded_torch(child_seed(seed, "detect", "gen1", "torch"), dev):
+            params = list(model.parameters())
+            _optimise(params, config, config.gen1_iterations, step, "gen-1", progress, config.gen1_rate)
+    finally:
+        batches.close()
     _check_finite(model, config, "gen-1", config.gen1_iterations)
     return model.eval()
 

@@ -237,7 +237,7 @@ class LifelongRun:
         """Detector ``g`` from the knowledge base at ``g`` (and detector ``g - 1``)."""
         if g == 1:
             model, self.gen1_cached = generic_detector(self._references, self.bank, self.det_cfg, self.seed, self.synth,
-                                        self.cache_dir, self.progress)  # fmt: skip
+                                        self.cache_dir, self.progress or None)  # fmt: skip
             return model
         if self._model_generation == g - 1:  # in memory: equal to its checkpoint, 0.2 s less than reading it
             previous = self.model

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 import torch
 
+import lcd.generic
 from lcd.detect.config import detector_config
 from lcd.experiments.datasets import ALL_DATASETS, parse_datasets
-from lcd.generic import GENERIC_SYNTH, generation1_key, generic_detector
+from lcd.generic import GENERIC_SYNTH, gen1_threads, generation1_key, generic_detector
 from lcd.priors.types import ObjectPrior
 
 CFG = dataclasses.replace(detector_config("tiny"), gen1_iterations=2, batch_size=2)
@@ -60,3 +61,44 @@ def test_retrain_only_fields_share_one_generation1_detector(tmp_path):
     generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False)
     model, cached = generic_detector(_refs(), _priors(), other, 0, cache_dir=tmp_path, progress=False)
     assert cached and model.cfg == other
+
+
+def test_key_holds_the_generation1_thread_count(monkeypatch):
+    monkeypatch.delenv("LCD_GEN1_THREADS", raising=False)
+    assert gen1_threads() == 2
+    two = generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 0)
+    assert two == generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 0, threads=2)
+    assert two != generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 0, threads=1)
+    monkeypatch.setenv("LCD_GEN1_THREADS", "1")
+    assert gen1_threads() == 1
+    assert generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 0) != two
+
+
+@pytest.mark.parametrize("raw", ["0", "-2", "two", "1.5"])
+def test_bad_gen1_threads_named(monkeypatch, raw):
+    monkeypatch.setenv("LCD_GEN1_THREADS", raw)
+    with pytest.raises(ValueError, match=f"LCD_GEN1_THREADS must be an integer >= 1, got '{raw}'"):
+        gen1_threads()
+
+
+def test_training_runs_at_the_generation1_threads_and_restores_the_callers(tmp_path, monkeypatch):
+    seen = []
+    real = lcd.generic.train_generation1
+
+    def spy(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(lcd.generic, "train_generation1", spy)
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        one, _ = generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False, threads=2)
+        assert seen == [2] and torch.get_num_threads() == 1
+        # the episode's own thread count does not change which detector it gets
+        again, cached = generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False)
+        assert cached and seen == [2]
+    finally:
+        torch.set_num_threads(before)
+    with pytest.raises(ValueError, match="threads must be >= 1"):
+        generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False, threads=0)

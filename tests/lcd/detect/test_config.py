@@ -67,3 +67,38 @@ def test_decoder_fine_keeps_older_configs_identity() -> None:
     assert differing_fields(old, quick) == ["decoder_fine"]
     with pytest.raises(ValueError, match="unknown decoder_fine 'wide'; valid: convs, corr_readout"):
         dataclasses.replace(quick, decoder_fine="wide")
+
+
+def test_gen1_schedule_rates() -> None:
+    quick = detector_config("quick")
+    const = dataclasses.replace(quick, gen1_schedule="constant", gen1_warmup=0.0, gen1_lr=None)
+    assert all(const.gen1_rate(i) == const.lr for i in (0, 10, const.gen1_iterations - 1))
+    cos = dataclasses.replace(quick, gen1_iterations=100, gen1_lr=4e-3, gen1_schedule="cosine", gen1_warmup=0.1)
+    rates = [cos.gen1_rate(i) for i in range(100)]
+    assert rates[0] == pytest.approx(4e-4) and rates[9] == pytest.approx(4e-3)  # linear warm-up, 10 steps
+    assert max(rates) == pytest.approx(4e-3)
+    assert all(a >= b for a, b in zip(rates[9:], rates[10:]))  # then decreasing
+    assert rates[-1] < 1e-5
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"gen1_schedule": "linear"}, "unknown gen1_schedule 'linear'; valid: constant, cosine"),
+        ({"gen1_lr": 0.0}, "gen1_lr must be > 0"),
+        ({"gen1_lr": -1e-3}, "gen1_lr must be > 0"),
+        ({"gen1_schedule": "cosine", "gen1_warmup": 1.0}, r"gen1_warmup must be in \[0, 1\)"),
+        ({"gen1_schedule": "constant", "gen1_warmup": 0.1}, "needs gen1_schedule 'cosine'"),
+    ],
+)
+def test_bad_gen1_schedule_raises(changes: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        dataclasses.replace(detector_config("tiny"), **changes)
+
+
+def test_gen1_schedule_fields_keep_older_configs_identity() -> None:
+    tiny = detector_config("tiny")
+    assert {"gen1_lr", "gen1_schedule", "gen1_warmup"}.isdisjoint(tiny.to_dict())
+    quick = detector_config("quick")
+    assert quick.to_dict()["gen1_schedule"] == "cosine"
+    assert DetectorConfig.from_dict(quick.to_dict()) == quick

@@ -13,7 +13,7 @@ from lcd.data.pairs import PairBatch
 from lcd.detect.config import DetectorConfig
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.toy import toy_pairs, toy_sampler
-from lcd.detect.train import predict, retrain_decoder, train_generation1
+from lcd.detect.train import BatchPrefetcher, predict, retrain_decoder, train_generation1
 from lcd.metrics import pooled_scores
 from lcd.seeding import child_rng
 
@@ -130,3 +130,54 @@ def test_predict_probabilities(trained_tiny: CSCDNet, toy_test_pairs: PairBatch)
     assert (prob >= 0).all() and (prob <= 1).all()
     with pytest.raises(ValueError, match="uint8"):
         predict(trained_tiny, toy_test_pairs.ref[:1].astype(float), toy_test_pairs.live[:1])
+
+
+def test_prefetcher_yields_the_callers_stream_in_order(tiny_cfg: DetectorConfig) -> None:
+    sampler = toy_sampler(tiny_cfg.height, tiny_cfg.width)
+    inline_rng, thread_rng = np.random.default_rng(5), np.random.default_rng(5)
+    expected = [sampler(inline_rng, 3) for _ in range(6)]
+    batches = BatchPrefetcher(lambda: sampler(thread_rng, 3), 6)
+    got = list(batches)
+    batches.close()
+    assert len(got) == 6
+    for a, b in zip(expected, got, strict=True):
+        assert np.array_equal(a.ref, b.ref) and np.array_equal(a.live, b.live)
+        assert np.array_equal(a.change, b.change) and np.array_equal(a.valid, b.valid)
+
+
+def test_prefetcher_raises_the_samplers_error_at_its_batch() -> None:
+    calls = {"n": 0}
+
+    def make() -> int:
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise RuntimeError("bad frame 3")
+        return calls["n"]
+
+    batches = BatchPrefetcher(make, 5)
+    assert [next(batches), next(batches)] == [1, 2]
+    with pytest.raises(RuntimeError, match="bad frame 3"):
+        next(batches)
+    with pytest.raises(StopIteration):
+        next(batches)
+    batches.close()
+    assert calls["n"] == 3  # nothing made after the error
+
+
+def test_prefetcher_close_stops_the_thread_early() -> None:
+    made = []
+    batches = BatchPrefetcher(lambda: made.append(1) or len(made), 1000, depth=2)
+    assert next(batches) == 1
+    batches.close()
+    assert not batches._thread.is_alive()
+    assert len(made) <= 4  # one taken, at most depth queued, one in hand
+
+
+def test_cosine_generation1_differs_from_constant_and_is_reproducible(tiny_cfg: DetectorConfig) -> None:
+    cfg = dataclasses.replace(tiny_cfg, gen1_iterations=6, gen1_lr=6e-3, gen1_schedule="cosine", gen1_warmup=0.3)
+    sampler = toy_sampler(cfg.height, cfg.width)
+    a = train_generation1(cfg, sampler, 0, progress=False).state_dict()
+    b = train_generation1(cfg, sampler, 0, progress=False).state_dict()
+    c = train_generation1(dataclasses.replace(tiny_cfg, gen1_iterations=6), sampler, 0, progress=False).state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert any(not torch.equal(a[k], c[k]) for k in a if a[k].is_floating_point())
