@@ -25,7 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["BACKENDS", "Backend", "run_episode_spec"]
+__all__ = ["BACKENDS", "Backend", "run_episode_spec", "warm_generation1"]
 
 BACKENDS = ("inprocess", "pool", "ray")
 
@@ -154,6 +154,32 @@ def _ray(specs: Sequence[Spec], env_kwargs: dict[str, Any], b: Backend) -> Itera
             ray.cancel(ref, force=True)
         if started:
             ray.shutdown()
+
+
+def warm_generation1(specs: Sequence[Spec], env_kwargs: dict[str, Any], progress: bool = True) -> int:
+    """Train (or find cached) the generation-1 detector of every room in ``specs``, one room at a time.
+
+    A room is a (workspace, seed): both datasets of a workspace share its
+    generation 1. Run in this process before parallel workers start, so that
+    two workers never train the same room at once, nor two trainings share
+    the cores (each already runs at ``lcd.generic.gen1_threads``). Needs the
+    ``cache_dir`` the episodes read; returns the number of rooms.
+    """
+    from tqdm.auto import tqdm
+
+    from lcd.experiments.datasets import parse_datasets
+
+    rooms: dict[tuple[str, int], str] = {}
+    for _, dataset, seed in specs:
+        ((kind, _),) = parse_datasets([dataset])
+        rooms.setdefault((kind, seed), dataset)
+    for (kind, seed), dataset in tqdm(list(rooms.items()), desc="generation 1 (rooms)", disable=not progress):
+        env = _make_env(dataset, env_kwargs)
+        try:
+            env.reset(seed=seed)
+        finally:
+            env.close()
+    return len(rooms)
 
 
 def run_backend(

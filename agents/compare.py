@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from agents.backends import Backend, run_backend
+from agents.backends import Backend, run_backend, warm_generation1
 from lcd.atomic import write_text_atomic
 
 
@@ -127,8 +127,10 @@ def run_specs(
             f"e.g. {unproven[0]}): read as they are, not checked against the current settings",
             stacklevel=2,
         )
-    bar = tqdm(total=len(todo), desc=f"episodes ({backend.name})", disable=not progress)
     plain = [(s.agent, s.dataset, s.seed) for s in todo]
+    if plain and backend.name != "inprocess" and backend.workers > 1 and env_kwargs.get("cache_dir"):
+        warm_generation1(plain, env_kwargs, progress)  # rooms trained one at a time, here
+    bar = tqdm(total=len(todo), desc=f"episodes ({backend.name})", disable=not progress)
     for (agent, dataset, seed), rec in run_backend(plain, env_kwargs, backend):
         spec = EpisodeSpec(agent, dataset, seed)
         rec = {**rec, "provenance": provs[spec]}

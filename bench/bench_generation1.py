@@ -104,7 +104,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=None,
                     help="torch threads of the current recipe (default: lcd.generic.gen1_threads())")
     ap.add_argument("--chunks", type=int, default=4, help="timed chunks per recipe, alternating")
-    ap.add_argument("--chunk-steps", type=int, default=20, help="training steps per chunk")
+    ap.add_argument("--chunk-steps", type=int, default=30, help="training steps per chunk")
     ap.add_argument("--full", action="store_true", help="also train both recipes whole")
     args = ap.parse_args()
     for name in ("previous_threads", "chunks", "chunk_steps"):

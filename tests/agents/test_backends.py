@@ -96,3 +96,16 @@ def test_provenance_names_the_learned_model_file_a_seed_uses(tmp_path):
     (tmp_path / "fold0" / "model.pt").write_bytes(b"retrained")
     assert provenance(EpisodeSpec(str(tmp_path), "LR-1", 0), kw, 1)["model"] != p0["model"]
     assert "model" not in provenance(EpisodeSpec("paper", "LR-1", 0), kw, 1)
+
+
+def test_generation1_is_trained_once_per_room_before_parallel_episodes(kw, tmp_path):
+    from agents.backends import warm_generation1
+
+    cache = tmp_path / "cache"
+    specs = [("paper", "LR-1", 3), ("oracle", "LR-2", 3), ("paper", "COR-1", 3)]
+    assert warm_generation1(specs, {**kw, "cache_dir": str(cache)}, progress=False) == 2  # LR and COR rooms
+    files = sorted(cache.glob("gen1-*.pt"))
+    assert len(files) == 2
+    stamps = [f.stat().st_mtime_ns for f in files]
+    assert warm_generation1(specs, {**kw, "cache_dir": str(cache)}, progress=False) == 2
+    assert [f.stat().st_mtime_ns for f in sorted(cache.glob("gen1-*.pt"))] == stamps  # found, not retrained

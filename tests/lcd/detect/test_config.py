@@ -99,6 +99,8 @@ def test_bad_gen1_schedule_raises(changes: dict, match: str) -> None:
 def test_gen1_schedule_fields_keep_older_configs_identity() -> None:
     tiny = detector_config("tiny")
     assert {"gen1_lr", "gen1_schedule", "gen1_warmup"}.isdisjoint(tiny.to_dict())
-    quick = detector_config("quick")
-    assert quick.to_dict()["gen1_schedule"] == "cosine"
-    assert DetectorConfig.from_dict(quick.to_dict()) == quick
+    cos = dataclasses.replace(detector_config("quick"), gen1_schedule="cosine", gen1_warmup=0.05, gen1_lr=2e-3)
+    data = cos.to_dict()
+    assert (data["gen1_schedule"], data["gen1_warmup"], data["gen1_lr"]) == ("cosine", 0.05, 2e-3)
+    assert DetectorConfig.from_dict(data) == cos
+    assert config_hash(cos) != config_hash(detector_config("quick"))
