@@ -173,7 +173,7 @@ def warm_generation1(specs: Sequence[Spec], env_kwargs: dict[str, Any], progress
     for _, dataset, seed in specs:
         ((kind, _),) = parse_datasets([dataset])
         rooms.setdefault((kind, seed), dataset)
-    for (kind, seed), dataset in tqdm(list(rooms.items()), desc="generation 1 (rooms)", disable=not progress):
+    for (_kind, seed), dataset in tqdm(list(rooms.items()), desc="generation 1 (rooms)", disable=not progress):
         env = _make_env(dataset, env_kwargs)
         try:
             env.reset(seed=seed)
