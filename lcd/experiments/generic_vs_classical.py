@@ -118,3 +118,45 @@ def table(rows: list[dict[str, Any]]) -> str:
         f"{statistics.mean(gaps_all):.1f} | |"
     )
     return "\n".join(lines) + "\n"
+
+
+_ORDER = ("CS-1", "CS-2", "CR-1", "CR-2", "LR-1", "LR-2", "COR-1", "COR-2")
+
+
+def merge_results(paths: list[Path]) -> list[dict[str, Any]]:
+    """The rows of several ``results.json`` files, in dataset then seed order; a duplicate is an error."""
+    rows: dict[tuple[str, int], dict[str, Any]] = {}
+    for path in paths:
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable results.json ({exc})") from None
+        if not isinstance(data, list):
+            raise ValueError(f"{path}: expected a list of rows, got {type(data).__name__}")
+        for r in data:
+            key = (r["dataset"], int(r["seed"]))
+            if key in rows:
+                raise ValueError(f"{path}: {key[0]} seed {key[1]} is already in an earlier file")
+            rows[key] = r
+    rank = {name: i for i, name in enumerate(_ORDER)}
+    return [rows[k] for k in sorted(rows, key=lambda k: (rank.get(k[0], len(rank)), k[0], k[1]))]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m lcd.experiments.generic_vs_classical OUT IN.json [IN.json ...]``: merge, write, print."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Merge `lcd generic` results.json files into one table.")
+    ap.add_argument("out", help="folder for the merged results.json, results.csv and table.md")
+    ap.add_argument("results", nargs="+", help="results.json files written by `lcd generic`")
+    args = ap.parse_args(argv)
+    rows = merge_results([Path(p) for p in args.results])
+    if not rows:
+        ap.error("the results files hold no rows")
+    write_results(rows, Path(args.out))
+    print(table(rows), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -27,3 +27,20 @@ def test_lcd_sim_names_valid_workspaces(tmp_path, capsys):
     assert main(["sim", "--workspace", "kitchen", "--preset", "tiny", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "unknown workspace kind 'kitchen'" in err and "living_room (LR)" in err
+
+
+def test_device_and_gen1_threads_flags_are_checked(tmp_path, capsys, monkeypatch):
+    import torch
+
+    monkeypatch.delenv("LCD_DEVICE", raising=False)  # restored after the test, whatever main() sets
+    monkeypatch.delenv("LCD_GEN1_THREADS", raising=False)
+    args = ["sim", "--workspace", "LR", "--preset", "tiny", "--out", str(tmp_path / "x"), "--quiet"]
+    assert main(["--gen1-threads", "0", *args]) == 2
+    assert "--gen1-threads must be >= 1, got 0" in capsys.readouterr().err
+    if not torch.cuda.is_available():
+        assert main(["--device", "cuda", *args]) == 2
+        assert "--device: device 'cuda' asked for, but CUDA is not available here" in capsys.readouterr().err
+    assert main(["--device", "cpu", "--gen1-threads", "3", *args]) == 0
+    import os
+
+    assert os.environ["LCD_DEVICE"] == "cpu" and os.environ["LCD_GEN1_THREADS"] == "3"

@@ -90,6 +90,7 @@ def test_training_runs_at_the_generation1_threads_and_restores_the_callers(tmp_p
         return real(*args, **kwargs)
 
     monkeypatch.setattr(lcd.generic, "train_generation1", spy)
+    monkeypatch.setenv("LCD_GEN1_THREADS", "2")  # the default outside the tests
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
