@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import (
@@ -94,7 +95,7 @@ PROGRESS_ENV = "LCD_PROGRESS"
 
 def _say(progress: bool | None, text: str) -> None:
     if progress is not False:
-        print(text, file=sys.stderr, flush=True)
+        tqdm.write(text, file=sys.stderr)  # above any progress bar in use (e.g. lcd compare's)
 
 
 def generation1_key(

@@ -103,3 +103,15 @@ def test_training_runs_at_the_generation1_threads_and_restores_the_callers(tmp_p
         torch.set_num_threads(before)
     with pytest.raises(ValueError, match="threads must be >= 1"):
         generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=False, threads=0)
+
+
+def test_training_says_what_it_does_and_where_it_caches(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("LCD_PROGRESS", raising=False)
+    generic_detector(_refs(), _priors(), CFG, 0, cache_dir=tmp_path, progress=None, threads=1)
+    err = capsys.readouterr().err
+    path = next(tmp_path.glob("gen1-*.pt"))
+    assert f"lcd: training generation 1 (seed 0): 2 steps at 1 torch thread(s), to be cached as {path}" in err
+    assert "lcd: generation 1 trained in" in err
+    monkeypatch.setenv("LCD_PROGRESS", "0")  # lcd --quiet
+    generic_detector(_refs(), _priors(), CFG, 1, cache_dir=tmp_path, progress=None, threads=1)
+    assert capsys.readouterr().err == ""
