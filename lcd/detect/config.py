@@ -178,10 +178,10 @@ PRESETS: dict[str, DetectorConfig] = {
         decoder_fine="corr_readout",
         lr=1e-3,
         batch_size=16,
-        # 1,000 before 2026-12-17; 800 at the same constant rate, with the faster code and both
-        # cores, is 2.7x faster (bench/bench_generation1.py); a cosine schedule at 500 steps and
-        # twice the rate lost 10-14 points of F on validation drives (docs/detector.md)
-        gen1_iterations=800,
+        # 800 steps at this rate scored 1.7 points lower (generic) and 2.8 lower (paper policy)
+        # over 8 datasets x 3 seeds; a cosine schedule at 500 steps and twice the rate lost 10-14
+        # points on validation drives (docs/detector.md): the pairs seen matter
+        gen1_iterations=1000,
         retrain_iterations=300,
         cache_dtype="float32",  # 1.5 MiB per pair; float16 costs a conversion per step (3.8x vs 4.5-5x)
     ),
