@@ -186,7 +186,8 @@ def generic_detector(
     _say(progress, f"lcd: generation 1 trained in {seconds / 60:.1f} min")
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
+        # no timings in the file: one room's checkpoint is the same bytes on every run
         extra = {"seed": seed, "synth": asdict(synth), "n_refs": int(len(references)), "threads": threads,
-                 "trainer": TRAINER_VERSION, "seconds": round(seconds, 1)}  # fmt: skip
+                 "trainer": TRAINER_VERSION}  # fmt: skip
         save_checkpoint(path, model, detector, extra)
     return model, False
