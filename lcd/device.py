@@ -26,9 +26,10 @@ def get_device(preference: str = "auto") -> torch.device:
     """
     pref = preference.strip().lower()
     if pref == "auto" and os.environ.get(DEVICE_ENV, "").strip().lower() not in ("", "auto"):
-        pref = os.environ[DEVICE_ENV].strip().lower()
+        preference = os.environ[DEVICE_ENV]
+        pref = preference.strip().lower()
         if pref != "cpu" and pref != "cuda" and not pref.startswith("cuda:"):
-            raise ValueError(f"{DEVICE_ENV}={os.environ[DEVICE_ENV]!r} is not a device; valid: cpu, cuda, cuda:N")
+            raise ValueError(f"{DEVICE_ENV}={preference!r} is not a device; valid: cpu, cuda, cuda:N")
     if pref == "auto":
         return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
     if pref == "cpu":
