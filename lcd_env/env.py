@@ -36,7 +36,7 @@ log = logging.getLogger(__name__)
 MAX_ROUNDS = 100  # the most drives one episode may learn from (max_episode_steps of the registered ids)
 REWARD_MODES = ("delta", "final")
 FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "synthetic_pairs": 64}
-"""A retraining budget for agents that need many steps (measured against the quick preset's: README)."""
+"""A retraining budget for agents that need many steps (its test F: docs/results/agents.md)."""
 BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
 ENV_POLICY = "env"  # the policy name recorded with every entry the env admits
 DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
@@ -165,7 +165,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
       ``lcd paper`` runs it) or ``"fast"`` (``FAST_BUDGET``: 50 decoder steps,
       2 filter epochs, 64 synthetic pairs per retraining; about 40 % of a
       quick step, with the paper policy's test F unchanged over the 8
-      datasets x 3 seeds: README, "Environment timings"). ``LCD-Fast-v0`` is
+      datasets x 3 seeds: docs/results/agents.md and timings.md). ``LCD-Fast-v0`` is
       LCD-v0 with ``budget="fast"``.
     - ``lifelong``: overrides of ``lcd.lifelong.LifelongConfig`` fields (a dict
       of primitives), applied over the budget's.
