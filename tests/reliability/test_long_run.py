@@ -1,6 +1,6 @@
 """50 generations at the tiny preset in a fresh process: memory and knowledge-base growth stay bounded.
 
-Slow (about 1 minute on one thread since session 8, 4 to 8 before): ``make test-slow``.
+Slow (about 1 minute on one thread): ``make test-slow``.
 long_run.py does the run and measures after every generation; this test judges the figures. The run learns from
 the detections of its last ``long_run.RECENT`` generations (``recent_generations``): what
 bounds a generation's memory however long the robot runs.
