@@ -4,6 +4,7 @@
 - :func:`load_coco_priors` / :func:`load_coco_folder`: real COCO instance cut-outs
   (needs the ``coco`` extra), with a :class:`CocoReport` of what was kept and dropped.
 - :func:`build_generic_bank` / :func:`generic_bank`: the embedded bank, rendered with pybullet.
+- :class:`BankDefects` / :func:`apply_defects`: COCO-like cut-out defects for a share of the bank.
 - :func:`edge_image`: the Sobel edge image of a crop.
 - :class:`PriorFilter` with :class:`FilterConfig` / :func:`filter_config`: the object prior filter.
 """
@@ -13,15 +14,18 @@ from lcd.priors.categories import GENERIC_CATEGORIES
 from lcd.priors.coco import load_coco_folder, load_coco_priors
 from lcd.priors.coco_report import CocoLoadResult, CocoReport, MissingCategoryWarning
 from lcd.priors.coco_schema import CocoFormatError
+from lcd.priors.defects import DEFECT_KINDS, BankDefects, apply_defects
 from lcd.priors.edges import EDGE_SIZES, edge_image, edge_images, sobel_magnitude
 from lcd.priors.filter import FitReport, PriorFilter
 from lcd.priors.filter_config import FILTER_PRESETS, FilterConfig, filter_config
 from lcd.priors.types import ObjectPrior
 
 __all__ = [
+    "DEFECT_KINDS",
     "EDGE_SIZES",
     "FILTER_PRESETS",
     "GENERIC_CATEGORIES",
+    "BankDefects",
     "CocoFormatError",
     "CocoLoadResult",
     "CocoReport",
@@ -30,6 +34,7 @@ __all__ = [
     "MissingCategoryWarning",
     "ObjectPrior",
     "PriorFilter",
+    "apply_defects",
     "build_generic_bank",
     "contact_sheet",
     "edge_image",

@@ -9,7 +9,9 @@ workspaces' domain on purpose.
 
 ``build_generic_bank`` is deterministic: the same generator state gives
 byte-identical priors. ``generic_bank`` keys an in-process cache by
-``(n_per_category, seed, size, categories)``; its arrays are read-only.
+``(n_per_category, seed, size, categories, defects)``; its arrays are read-only.
+With ``defects`` (a :class:`~lcd.priors.defects.BankDefects`) a seeded share of the
+priors carries COCO-like cut-out defects; None gives the clean bank.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import cv2
 import numpy as np
 
 from lcd.priors.categories import GENERIC_CATEGORIES, check_categories
+from lcd.priors.defects import BankDefects, apply_defects
 from lcd.priors.objects import build_object
 from lcd.priors.studio import StudioConfig, StudioRenderer
 from lcd.priors.types import ObjectPrior
@@ -67,8 +70,13 @@ def build_generic_bank(
 
 
 @functools.lru_cache(maxsize=8)
-def _cached(n: int, seed: int, size: int, categories: tuple[str, ...]) -> tuple[ObjectPrior, ...]:
-    priors = build_generic_bank(n, child_rng(seed, "generic_bank"), size, categories)
+def _cached(
+    n: int, seed: int, size: int, categories: tuple[str, ...], defects: BankDefects | None
+) -> tuple[ObjectPrior, ...]:
+    if defects is None:
+        priors = build_generic_bank(n, child_rng(seed, "generic_bank"), size, categories)
+    else:
+        priors = apply_defects(_cached(n, seed, size, categories, None), defects, seed)
     for prior in priors:
         prior.rgb.flags.writeable = False
         prior.mask.flags.writeable = False
@@ -80,13 +88,18 @@ def generic_bank(
     seed: int,
     size: int = 128,
     categories: Sequence[str] = GENERIC_CATEGORIES,
+    defects: BankDefects | None = None,
 ) -> list[ObjectPrior]:
     """:func:`build_generic_bank` with ``child_rng(seed, "generic_bank")``, cached in process.
 
     Calls with the same arguments share one rendering; the priors' arrays are read-only
-    (copy before editing).
+    (copy before editing). ``defects``: None (the default) is the clean bank; a
+    :class:`BankDefects` applies :func:`~lcd.priors.defects.apply_defects` with ``seed``
+    to it (every prior's ``meta["defects"]`` then lists its defects, ``[]`` if clean).
     """
-    return list(_cached(int(n_per_category), int(seed), int(size), tuple(categories)))
+    if defects is not None and not isinstance(defects, BankDefects):
+        raise TypeError(f"defects must be a BankDefects or None, got {type(defects).__name__}")
+    return list(_cached(int(n_per_category), int(seed), int(size), tuple(categories), defects))
 
 
 def contact_sheet(
