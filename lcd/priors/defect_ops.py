@@ -187,21 +187,28 @@ def wrong_scale(
     factor: tuple[float, float],
     aspect: float,
     blocky: float,
+    background: tuple[int, int, int],
 ) -> Defected:
     """A small crop blown up: detail lost, aspect wrong, blur or blockiness.
 
-    The crop is shrunk by ``s`` (log-uniform in ``factor``; at least 4 pixels a side)
-    with area averaging, then enlarged back to its area with the aspect ratio
-    multiplied by ``a`` (log-uniform in ``[1/aspect, aspect]``), by nearest-neighbour
-    interpolation (blocky, with probability ``blocky``) or bilinear (blurred).
+    The crop, padded with ``background`` so that the object keeps a margin, is shrunk
+    by ``s`` (log-uniform in ``factor``; at least 4 pixels a side) with area averaging,
+    then enlarged back to its area with the aspect ratio multiplied by ``a``
+    (log-uniform in ``[1/aspect, aspect]``), by nearest-neighbour interpolation
+    (blocky, with probability ``blocky``) or bilinear (blurred), and cut to the new
+    mask's box plus 2 pixels.
     """
     s = float(np.exp(rng.uniform(np.log(factor[0]), np.log(factor[1]))))
     a = float(np.exp(rng.uniform(-np.log(aspect), np.log(aspect)))) if aspect > 1 else 1.0
     nearest = bool(rng.random() < blocky)
-    h, w = mask.shape
+    pad = int(np.ceil(2 / s))  # two pixels of the small image: no spurs where the object met the border
+    rgb = cv2.copyMakeBorder(
+        rgb, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=tuple(int(c) for c in background)
+    )
+    h, w = rgb.shape[:2]
     small = (max(4, round(w * s)), max(4, round(h * s)))  # cv2 sizes are (width, height)
     rgb_s = cv2.resize(rgb, small, interpolation=cv2.INTER_AREA)
-    mask_s = cv2.resize(mask.astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    mask_s = cv2.resize(np.pad(mask, pad).astype(np.float32), small, interpolation=cv2.INTER_AREA)
     big = (max(1, round(w / np.sqrt(a))), max(1, round(h * np.sqrt(a))))
     interp = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
     rgb_b = cv2.resize(rgb_s, big, interpolation=interp)
@@ -211,5 +218,7 @@ def wrong_scale(
         mask_b = mask_f > 0
     if not mask_b.any():
         mask_b[np.unravel_index(int(np.argmax(mask_f)), mask_f.shape)] = True
+    y0, y1, x0, x1 = mask_box(mask_b)
+    box = (slice(max(0, y0 - 2), y1 + 2), slice(max(0, x0 - 2), x1 + 2))
     params = {"factor": s, "aspect": a, "interpolation": "nearest" if nearest else "linear"}
-    return rgb_b, mask_b, params
+    return rgb_b[box].copy(), mask_b[box].copy(), params

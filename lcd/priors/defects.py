@@ -179,7 +179,7 @@ def _apply_kind(
         return defect_ops.truncated(rgb, mask, rng, cfg.truncate_fraction)
     if kind == "occluded":
         return defect_ops.occluded(rgb, mask, rng, cfg.occlude_fraction, cfg.occluder_in_mask)
-    return defect_ops.wrong_scale(rgb, mask, rng, cfg.scale_factor, cfg.aspect, cfg.blocky)
+    return defect_ops.wrong_scale(rgb, mask, rng, cfg.scale_factor, cfg.aspect, cfg.blocky, bg)
 
 
 def _draw_kinds(config: BankDefects, rng: np.random.Generator) -> list[str]:
@@ -224,8 +224,8 @@ def apply_defects(
         priors: clean priors (their arrays are only read).
         config: the share and strengths.
         seed: the streams' seed (see the module docstring).
-        background: colour padded around a crop when ``background_bleed`` grows it
-            (the studio's background by default).
+        background: colour padded around a crop by ``background_bleed`` and
+            ``wrong_scale`` (the studio's background by default).
 
     Returns:
         New priors in the same order; clean ones share the input arrays and get

@@ -1,4 +1,4 @@
-"""Measure the priors' costs and write the bank's contact sheet: ``python -m lcd.priors.measure``.
+"""Measure the priors' costs and write the contact sheets: ``python -m lcd.priors.measure``.
 
 Prints, as mean ± std over seeds: the time to render one generic prior (per
 render size and per category), and the object prior filter's training time at
@@ -19,6 +19,7 @@ import torch
 
 from lcd.priors.bank import build_generic_bank, contact_sheet
 from lcd.priors.categories import GENERIC_CATEGORIES
+from lcd.priors.defects import DEFECT_KINDS, BankDefects, apply_defects
 from lcd.priors.filter import PriorFilter
 from lcd.priors.filter_config import filter_config
 from lcd.priors.filter_data import sample_background_crops
@@ -142,6 +143,22 @@ def write_sheet(path: Path, seed: int, columns: int = 5) -> None:
     print(f"wrote {path} ({path.stat().st_size // 1024} KiB, {len(bank)} priors)")
 
 
+def write_defects_sheet(path: Path, seed: int) -> None:
+    """Write a contact sheet of defects: one row per category, columns clean, each defect alone, the mix."""
+    bank = build_generic_bank(1, child_rng(seed, "defects_sheet"), size=128)
+    variants = [bank] + [apply_defects(bank, BankDefects.only(k), seed) for k in DEFECT_KINDS]
+    variants.append(apply_defects(bank, BankDefects(share=1.0), seed))
+    cells = [v[i] for i in range(len(bank)) for v in variants]
+    sheet = contact_sheet(cells, columns=len(variants), cell=72)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR),
+                [cv2.IMWRITE_PNG_COMPRESSION, 9])  # fmt: skip
+    mix = ", ".join("+".join(v.meta["defects"]) for v in variants[-1])
+    print(
+        f"wrote {path} ({path.stat().st_size // 1024} KiB; columns: clean, {', '.join(DEFECT_KINDS)}, mix: {mix})"
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1)
@@ -152,6 +169,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--filter-positives", type=int, default=128)
     parser.add_argument("--paper-steps", type=int, default=0)
     parser.add_argument("--sheet", type=Path, default=None)
+    parser.add_argument("--defects-sheet", type=Path, default=None, help="contact sheet of the defects")
     parser.add_argument("--coco-root", type=Path, default=None, help="e.g. ../shared/data/tiny_coco")
     parser.add_argument("--coco-preset", default="tiny")
     args = parser.parse_args(argv)
@@ -167,6 +185,8 @@ def main(argv: list[str] | None = None) -> None:
         coco_check(args.coco_root, args.coco_preset, args.seeds)
     if args.sheet is not None:
         write_sheet(args.sheet, seed=0)
+    if args.defects_sheet is not None:
+        write_defects_sheet(args.defects_sheet, seed=0)
 
 
 if __name__ == "__main__":

@@ -146,11 +146,13 @@ def _detail(rgb: np.ndarray) -> float:
 @pytest.mark.parametrize("blocky", [0.0, 1.0])
 def test_wrong_scale_loses_detail_and_keeps_the_area_roughly(blocky: float) -> None:
     p = PRIORS[4]
-    rgb, mask, params = ops.wrong_scale(p.rgb, p.mask, child_rng(0, "t"), (0.25, 0.25), 1.3, blocky)
+    rgb, mask, params = ops.wrong_scale(p.rgb, p.mask, child_rng(0, "t"), (0.25, 0.25), 1.3, blocky, BG)
     assert params["interpolation"] == ("nearest" if blocky else "linear")
     assert 1 / 1.3 <= params["aspect"] <= 1.3
-    assert abs(mask.size / p.mask.size - 1) < 0.15 and abs(mask.sum() / p.mask.sum() - 1) < 0.25
+    assert abs(mask.sum() / p.mask.sum() - 1) < 0.25
     assert _detail(rgb) < 0.6 * _detail(p.rgb)
+    ref = cv2.resize(p.mask.astype(np.uint8), mask.shape[::-1], interpolation=cv2.INTER_NEAREST) > 0
+    assert (ref & mask).sum() / (ref | mask).sum() > 0.75  # the same shape, stretched
     if blocky:  # blown-up blocks: neighbouring rows are mostly repeats
         repeats = np.mean([np.array_equal(rgb[i], rgb[i + 1]) for i in range(len(rgb) - 1)])
         assert repeats > 0.5
