@@ -7,7 +7,11 @@ the thread count too). Results come back to the driver, which writes each one
 as it arrives (``agents.compare``): an interrupted comparison resumes.
 
 - ``inprocess``: one episode after the other; episodes of one (dataset, seed)
-  share one env, so its drives are simulated once.
+  and env settings share one env, so its drives are simulated once.
+
+An agent may bring env settings of its own (``noise-floor``'s retraining
+seed, :func:`agents.baselines.episode_env_kwargs`); they are merged into the
+comparison's for its episodes on every backend.
 - ``pool``: ``workers`` processes of a ``forkserver`` pool on this machine
   (forked children of a process that ran torch hang in their first torch call).
 - ``ray``: one Ray task per episode with ``num_cpus=threads``, at most
@@ -89,9 +93,11 @@ def _episode(env: Any, agent_name: str, seed: int) -> dict[str, Any]:
 
 def run_episode_spec(spec: Spec, env_kwargs: dict[str, Any], threads: int) -> dict[str, Any]:
     """Run one (agent, dataset, seed) episode in a fresh env with ``threads`` torch threads; its record."""
+    from agents.baselines import episode_env_kwargs
+
     _set_threads(threads)
     agent, dataset, seed = spec
-    env = _make_env(dataset, env_kwargs)
+    env = _make_env(dataset, episode_env_kwargs(agent, env_kwargs))
     try:
         return {**_episode(env, agent, seed), "threads": threads}
     finally:
@@ -101,12 +107,17 @@ def run_episode_spec(spec: Spec, env_kwargs: dict[str, Any], threads: int) -> di
 def _inprocess(
     specs: Sequence[Spec], env_kwargs: dict[str, Any], threads: int
 ) -> Iterator[tuple[Spec, dict]]:
+    import json
+
+    from agents.baselines import episode_env_kwargs
+
     _set_threads(threads)
-    groups: dict[tuple[str, int], list[Spec]] = {}
+    groups: dict[tuple[str, int, str], list[Spec]] = {}  # one env per (dataset, seed, env settings)
     for spec in specs:
-        groups.setdefault((spec[1], spec[2]), []).append(spec)
-    for (dataset, seed), group in groups.items():
-        env = _make_env(dataset, env_kwargs)
+        key = json.dumps(episode_env_kwargs(spec[0], env_kwargs), sort_keys=True, default=str)
+        groups.setdefault((spec[1], spec[2], key), []).append(spec)
+    for (dataset, seed, _), group in groups.items():
+        env = _make_env(dataset, episode_env_kwargs(group[0][0], env_kwargs))
         try:
             for spec in group:
                 yield spec, {**_episode(env, spec[0], seed), "threads": threads}
@@ -173,7 +184,9 @@ def warm_generation1(specs: Sequence[Spec], env_kwargs: dict[str, Any], progress
     for _, dataset, seed in specs:
         ((kind, _),) = parse_datasets([dataset])
         rooms.setdefault((kind, seed), dataset)
-    for (_kind, seed), dataset in tqdm(list(rooms.items()), desc="generation 1 (rooms)", disable=not progress):
+    for (_kind, seed), dataset in tqdm(
+        list(rooms.items()), desc="generation 1 (rooms)", disable=not progress
+    ):
         env = _make_env(dataset, env_kwargs)
         try:
             env.reset(seed=seed)

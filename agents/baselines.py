@@ -118,24 +118,102 @@ class OracleAgent:
         return _action(truth & _valid(observation), self.filter_generic)
 
 
-BASELINES = ("paper", "paper-no-filter", "generic-only", "random", "confidence", "oracle")
+class AntiOracleAgent(OracleAgent):
+    """Admit exactly the candidates the ground truth calls false alarms: the lower bound of admission.
+
+    The complement of the oracle among the valid slots, with the oracle's filter bit.
+    """
+
+    def __init__(self, env: gym.Env[Any, Any], filter_generic: bool = True) -> None:
+        super().__init__(env, filter_generic)
+        self.name = "anti-oracle"
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        truth = np.asarray(self.env.unwrapped.candidate_truth(), bool)  # type: ignore[attr-defined]
+        return _action(~truth & _valid(observation), self.filter_generic)
+
+
+class NoisyOracleAgent(OracleAgent):
+    """The oracle's admission with a share ``p`` of the valid slots flipped: admission precision as a dose.
+
+    Of a drive's ``n`` valid slots, ``p * n`` chosen at random are flipped
+    (stochastic rounding: ``floor(p * n)`` or one more, so the share is ``p``
+    on average); ``p = 0`` is the oracle, ``p = 1`` the anti-oracle. The
+    draws come from the seed of :meth:`reset`, so an episode repeats. The
+    filter bit is the oracle's.
+    """
+
+    def __init__(self, env: gym.Env[Any, Any], p: float, filter_generic: bool = True) -> None:
+        if not (isinstance(p, (int, float)) and 0.0 <= p <= 1.0):
+            raise ValueError(f"noisy-oracle flip share must be in [0, 1], got {p!r}")
+        super().__init__(env, filter_generic)
+        self.p, self.name = float(p), f"noisy-oracle-{p:g}"
+        self.rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        valid = _valid(observation)
+        truth = np.asarray(self.env.unwrapped.candidate_truth(), bool)  # type: ignore[attr-defined]
+        admit = truth & valid
+        idx = np.flatnonzero(valid)
+        exact = self.p * len(idx)
+        k = int(np.floor(exact)) + int(self.rng.random() < exact - np.floor(exact))
+        flip = self.rng.choice(idx, size=k, replace=False)
+        admit[flip] = ~admit[flip]
+        return _action(admit, self.filter_generic)
+
+
+# How far `noise-floor` moves LifelongConfig.retrain_seed (0 there: the usual retraining streams).
+NOISE_FLOOR_SALT = 1
+
+BASELINES = ("paper", "paper-no-filter", "generic-only", "random", "confidence", "oracle", "anti-oracle",
+             "noisy-oracle", "noise-floor")  # fmt: skip
+_NO_PARAMETER = ("paper", "paper-no-filter", "generic-only", "oracle", "anti-oracle", "noise-floor")
+
+
+def episode_env_kwargs(spec: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env settings an episode of agent ``spec`` runs under: ``env_kwargs``, plus the agent's own.
+
+    Only ``noise-floor`` has its own: the paper's policy retrained with other
+    random streams, ``lifelong.retrain_seed`` raised by :data:`NOISE_FLOOR_SALT`
+    over the comparison's (0 unless ``--lifelong`` sets it), so the spread
+    between it and ``paper`` is the retraining noise of identical admissions.
+    Every other agent gets ``env_kwargs`` unchanged.
+    """
+    if spec != "noise-floor":
+        return env_kwargs
+    lifelong = dict(env_kwargs.get("lifelong") or {})
+    base = lifelong.get("retrain_seed", 0)
+    if not isinstance(base, int) or isinstance(base, bool):
+        raise ValueError(f"lifelong retrain_seed must be an int, got {base!r}")
+    return {**env_kwargs, "lifelong": {**lifelong, "retrain_seed": base + NOISE_FLOOR_SALT}}
+
+
+def _needs_env(name: str, env: gym.Env[Any, Any] | None) -> gym.Env[Any, Any]:
+    if env is None:
+        raise ValueError(f"the {name} agent needs the env (it reads env.unwrapped.candidate_truth())")
+    return env
 
 
 def make_baseline(spec: str, env: gym.Env[Any, Any] | None = None) -> Agent:
-    """An agent from its name, with an optional parameter: ``"random:0.3"``, ``"confidence:0.25"``.
+    """An agent from its name, with an optional parameter: ``"random:0.3"``, ``"noisy-oracle:0.2"``.
 
     Names: paper (admit all, filter), paper-no-filter, generic-only (admit
-    nothing), random[:p], confidence[:portion], oracle (needs ``env``).
+    nothing), random[:p], confidence[:portion], oracle, anti-oracle,
+    noisy-oracle:p (the last three need ``env``), noise-floor (the paper's
+    policy; its episodes run under :func:`episode_env_kwargs`).
     """
     name, _, arg = spec.partition(":")
     try:
         value = float(arg) if arg else None
     except ValueError:
         raise ValueError(f"agent parameter of {spec!r} must be a number") from None
-    if name in ("paper", "paper-no-filter", "generic-only") and value is not None:
+    if name in _NO_PARAMETER and value is not None:
         raise ValueError(f"agent {name!r} takes no parameter, got {spec!r}")
-    if name == "paper":
-        return FixedAgent("paper", admit_all=True, filter_generic=True)
+    if name in ("paper", "noise-floor"):
+        return FixedAgent(name, admit_all=True, filter_generic=True)
     if name == "paper-no-filter":
         return FixedAgent("paper-no-filter", admit_all=True, filter_generic=False)
     if name == "generic-only":
@@ -145,9 +223,17 @@ def make_baseline(spec: str, env: gym.Env[Any, Any] | None = None) -> Agent:
     if name == "confidence":
         return ConfidenceAgent(0.5 if value is None else value)
     if name == "oracle":
-        if env is None:
-            raise ValueError("the oracle agent needs the env (it reads env.unwrapped.candidate_truth())")
-        if value is not None:
-            raise ValueError(f"agent 'oracle' takes no parameter, got {spec!r}")
-        return OracleAgent(env)
-    raise ValueError(f"unknown agent {spec!r}; valid: {', '.join(BASELINES)} (random:p, confidence:portion)")
+        return OracleAgent(_needs_env(name, env))
+    if name == "anti-oracle":
+        return AntiOracleAgent(_needs_env(name, env))
+    if name == "noisy-oracle":
+        if value is None:
+            raise ValueError(
+                f"agent 'noisy-oracle' needs its flip share, e.g. 'noisy-oracle:0.2', got {spec!r}"
+            )
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"noisy-oracle flip share must be in [0, 1], got {arg!r} in {spec!r}")
+        return NoisyOracleAgent(_needs_env(name, env), value)
+    raise ValueError(
+        f"unknown agent {spec!r}; valid: {', '.join(BASELINES)} (random:p, confidence:portion, noisy-oracle:p)"
+    )

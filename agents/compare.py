@@ -26,6 +26,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from agents.backends import Backend, run_backend, warm_generation1
+from agents.stats import EXACT_MAX, compare_to_reference
 from lcd.atomic import write_text_atomic
 
 
@@ -45,15 +46,18 @@ class EpisodeSpec:
 def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> dict[str, Any]:
     """What an episode record's numbers depend on beyond (agent, dataset, seed).
 
-    The env settings (the cache folder aside: caches are keyed by content),
-    the torch threads per episode, and for a learned agent the SHA-256 of the
+    The episode's env settings (the comparison's with the agent's own merged
+    in, :func:`agents.baselines.episode_env_kwargs`; the cache folder aside:
+    caches are keyed by content), the torch threads per episode, and for a learned agent the SHA-256 of the
     model file and sidecar that episode's seed uses. A record read back on
     resume must match it, so a retrained model or other settings never reuse
     stale episodes.
     """
+    from agents.baselines import episode_env_kwargs
     from agents.learned import model_for_seed, read_sidecar
     from lcd.kb.blobs import sha256_file
 
+    env_kwargs = episode_env_kwargs(spec.agent, env_kwargs)
     prov: dict[str, Any] = {
         "env": {k: v for k, v in sorted(env_kwargs.items()) if k != "cache_dir"},
         "threads": threads,
@@ -142,24 +146,6 @@ def run_specs(
     return [records[s] for s in specs]
 
 
-def paired_sign_flip_p(diff: np.ndarray, n_draws: int = 20000, seed: int = 0) -> float:
-    """Two-sided p-value of a paired sign-flip permutation test on the mean of ``diff``.
-
-    Exact (all 2^n sign patterns) for n <= 16, Monte Carlo with ``n_draws`` otherwise.
-    """
-    d = np.asarray(diff, np.float64)
-    n = len(d)
-    if n == 0 or np.allclose(d, 0.0):
-        return 1.0
-    observed = abs(d.mean())
-    if n <= 16:
-        signs = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1) * 2 - 1
-    else:
-        signs = np.random.default_rng(seed).choice([-1, 1], size=(n_draws, n))
-    means = np.abs((signs * d).mean(axis=1))
-    return float(np.mean(means >= observed - 1e-12))
-
-
 def _sample_std(values: Sequence[float]) -> float:
     """Sample standard deviation (n - 1), as ``lcd paper``'s tables; 0 for one value, NaN for none."""
     if not values:
@@ -167,43 +153,93 @@ def _sample_std(values: Sequence[float]) -> float:
     return float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
 
 
-def summarise(records: Sequence[dict[str, Any]], reference: str = "paper") -> dict[str, Any]:
-    """Per (agent, dataset): test F mean and sample std over seeds; per agent: overall mean and the paired test."""
-    agents = list(dict.fromkeys(r["agent"] for r in records))
-    datasets = list(dict.fromkeys(r["dataset"] for r in records))
-    f = {(r["agent"], r["dataset"], r["seed"]): r["test"]["f_score"] for r in records}
+def episode_scores(
+    records: Sequence[dict[str, Any]], score: str = "f_score"
+) -> dict[str, dict[tuple[str, int], float]]:
+    """``{agent: {(dataset, seed): record["test"][score]}}``, agents in their first record's order."""
+    out: dict[str, dict[tuple[str, int], float]] = {}
+    for r in records:
+        if score not in r["test"]:
+            have = ", ".join(sorted(r["test"])) or "none"
+            raise ValueError(
+                f"episode {r['agent']} {r['dataset']} seed {r['seed']} has no test score {score!r} (it has: {have})"
+            )
+        out.setdefault(r["agent"], {})[(r["dataset"], int(r["seed"]))] = float(r["test"][score])
+    return out
+
+
+def _agent_row(
+    values: dict[tuple[str, int], float], datasets: Sequence[str]
+) -> tuple[dict, dict[str, float]]:
+    """One agent's cells (mean, sample std, n over seeds per dataset) and its overall mean and spread."""
+    cells = {}
+    for d in datasets:
+        vals = [v for (dd, _), v in values.items() if dd == d]
+        if vals:
+            cells[d] = (float(np.mean(vals)), _sample_std(vals), len(vals))
+    per_seed: dict[int, list[float]] = {}
+    for (_, s), v in values.items():
+        per_seed.setdefault(s, []).append(v)
+    seed_means = [float(np.mean(v)) for v in per_seed.values()]
+    mean = float(np.mean([c[0] for c in cells.values()]))
+    return cells, {"mean": mean, "std_over_seeds": _sample_std(seed_means)}
+
+
+def summarise(
+    records: Sequence[dict[str, Any]], reference: str = "paper", score: str = "f_score"
+) -> dict[str, Any]:
+    """Per (agent, dataset): the test score's mean and sample std over seeds; per agent: its mean and the tests.
+
+    Against ``reference`` (when it ran), per agent: over (dataset, seed) pairs
+    the mean difference and the wins; over clusters (room x seed,
+    :mod:`agents.stats`) the mean difference, its paired bootstrap 95 %
+    interval (BCa), the sign-flip p and the Holm-adjusted p over the agents
+    compared. Reads any episode record that has agent, dataset, seed and
+    ``test[score]``, whatever lcd wrote it.
+    """
+    scores = episode_scores(records, score)
+    agents, datasets = list(scores), list(dict.fromkeys(r["dataset"] for r in records))
     cells: dict[str, dict[str, tuple[float, float, int]]] = {}
     overall: dict[str, dict[str, float]] = {}
     for a in agents:
-        cells[a] = {}
-        for d in datasets:
-            vals = [v for (aa, dd, _), v in f.items() if aa == a and dd == d]
-            if vals:
-                cells[a][d] = (float(np.mean(vals)), _sample_std(vals), len(vals))
-        per_seed = {}
-        for (aa, _, s), v in f.items():
-            if aa == a:
-                per_seed.setdefault(s, []).append(v)
-        seed_means = [float(np.mean(v)) for v in per_seed.values()]
-        row: dict[str, float] = {"mean": float(np.mean([c[0] for c in cells[a].values()])),
-                                 "std_over_seeds": _sample_std(seed_means)}  # fmt: skip
-        if a != reference and reference in agents:
-            keys = [(d, s) for (aa, d, s) in f if aa == a and (reference, d, s) in f]
-            diff = np.array([f[(a, d, s)] - f[(reference, d, s)] for d, s in keys])
-            row.update(diff_vs_reference=float(diff.mean()) if len(diff) else math.nan,
-                       wins=int((diff > 0).sum()), pairs=len(diff), p_value=paired_sign_flip_p(diff))  # fmt: skip
-        overall[a] = row
-    return {
-        "agents": agents,
-        "datasets": datasets,
-        "cells": cells,
-        "overall": overall,
-        "reference": reference,
-    }
+        cells[a], overall[a] = _agent_row(scores[a], datasets)
+    if reference in scores:
+        for a, res in compare_to_reference(scores, reference).items():
+            keys = [k for k in scores[a] if k in scores[reference]]
+            diff = np.array([scores[a][k] - scores[reference][k] for k in keys])
+            overall[a].update(diff_vs_reference=float(diff.mean()) if len(diff) else math.nan,
+                              wins=int((diff > 0).sum()), pairs=len(diff), clusters=res.clusters,
+                              cluster_diff=res.mean, ci95_low=res.ci_low, ci95_high=res.ci_high,
+                              p_cluster=res.p, p_holm=res.p_holm)  # fmt: skip
+    return {"agents": agents, "datasets": datasets, "cells": cells, "overall": overall, "reference": reference,
+            "score": score}  # fmt: skip
+
+
+def _num(value: float, fmt: str) -> str:
+    return "-" if value is None or math.isnan(value) else format(value, fmt)
+
+
+def _tests_markdown(summary: dict[str, Any]) -> list[str]:
+    """The paired tests' table: one row per agent compared with the reference."""
+    ref, overall = summary["reference"], summary["overall"]
+    tests = [(a, overall[a]) for a in summary["agents"] if "clusters" in overall[a]]
+    if not tests:
+        return []
+    lines = ["", f"Paired against `{ref}` over clusters (room x seed; the two datasets of a room and seed "
+             "averaged first): mean difference, paired bootstrap 95 % interval (BCa), two-sided sign-flip p "
+             f"(exact up to {EXACT_MAX} clusters) and Holm's adjusted p over the {len(tests)} agents; wins over "
+             "(dataset, seed) pairs:", "",
+             "| agent | clusters | mean difference | 95 % interval | p | p (Holm) | wins |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for a, o in tests:
+        ci = f"[{_num(o['ci95_low'], '+.2f')}, {_num(o['ci95_high'], '+.2f')}]"
+        lines.append(f"| {a} | {o['clusters']} | {_num(o['cluster_diff'], '+.2f')} | {ci} | "
+                     f"{_num(o['p_cluster'], '.3f')} | {_num(o['p_holm'], '.3f')} | {o['wins']}/{o['pairs']} |")  # fmt: skip
+    return lines
 
 
 def table_markdown(summary: dict[str, Any]) -> str:
-    """Test F-score (points) mean ± sample std over seeds, per dataset and agent, plus the average row.
+    """Test score (points) mean ± sample std over seeds, per dataset and agent, the average row, the tests.
 
     The average row's ± is over the seeds' means across the datasets.
     """
@@ -218,16 +254,10 @@ def table_markdown(summary: dict[str, Any]) -> str:
         + " | ".join(f"**{overall[a]['mean']:.1f} ± {overall[a]['std_over_seeds']:.1f}**" for a in agents)
         + " |"
     )
-    ref = summary["reference"]
-    tests = [(a, summary["overall"][a]) for a in agents if "p_value" in summary["overall"][a]]
-    if tests:
-        lines += ["", f"Paired against `{ref}` over (dataset, seed) pairs (sign-flip permutation test):", "",
-                  "| agent | mean difference | wins | p |", "|---|---|---|---|"]  # fmt: skip
-        for a, o in tests:
-            lines.append(
-                f"| {a} | {o['diff_vs_reference']:+.2f} | {o['wins']}/{o['pairs']} | {o['p_value']:.3f} |"
-            )
-    return "\n".join(lines)
+    score = summary.get("score", "f_score")
+    if score != "f_score":
+        lines[0:0] = [f"Test score: `{score}`", ""]
+    return "\n".join(lines + _tests_markdown(summary))
 
 
 def write_outputs(records: Sequence[dict[str, Any]], summary: dict[str, Any], out: Path) -> dict[str, Path]:

@@ -1,0 +1,172 @@
+"""agents.stats against scipy.stats (permutation_test, bootstrap) and against Holm's procedure by hand."""
+
+from __future__ import annotations
+
+import inspect
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from agents.stats import (
+    bootstrap_ci,
+    cluster_differences,
+    cluster_of,
+    compare_to_reference,
+    holm,
+    sign_flip_p,
+)
+
+ARRAYS = [
+    np.array([1.0, -1.0, 1.0, -1.0]),
+    np.array([2.5, 0.5, -0.25, 1.75, 3.0, 0.0, 1.25]),
+    np.array([1.0, 1.0, 1.0, 2.0, -2.0, 3.0, -1.0, 0.5, 0.5, 4.0]),  # ties among |differences|
+    np.random.default_rng(3).normal(0.8, 2.0, 16),
+]
+
+
+def _rng_kw(fn, seed: int) -> dict:
+    """scipy >= 1.15 calls the generator ``rng``; older versions ``random_state``."""
+    name = "rng" if "rng" in inspect.signature(fn).parameters else "random_state"
+    return {name: np.random.default_rng(seed)}
+
+
+def _mean(x, axis=-1):
+    return np.mean(x, axis=axis)
+
+
+@pytest.mark.parametrize("d", ARRAYS, ids=lambda d: f"n{len(d)}")
+def test_exact_sign_flip_matches_scipy_permutation_test(d):
+    one = sps.permutation_test((d,), _mean, permutation_type="samples", n_resamples=np.inf)
+    assert sign_flip_p(d) == pytest.approx(one.pvalue, rel=1e-12)
+    x = np.linspace(
+        40.0, 50.0, len(d)
+    )  # the paired form: permuting within pairs flips each difference's sign
+    two = sps.permutation_test(
+        (x + d, x),
+        lambda a, b, axis=-1: np.mean(a - b, axis=axis),
+        permutation_type="samples",
+        n_resamples=np.inf,
+    )
+    assert sign_flip_p(d) == pytest.approx(two.pvalue, rel=1e-12)
+
+
+def test_exact_sign_flip_by_hand():
+    assert sign_flip_p(np.ones(8)) == pytest.approx(
+        2 / 256
+    )  # only the all-plus and all-minus patterns reach 1
+    assert sign_flip_p(np.zeros(5)) == 1.0
+    assert sign_flip_p([0.3]) == 1.0  # one cluster: +0.3 and -0.3 are as far from 0
+    assert sign_flip_p([1.0, 2.0, 3.0]) == pytest.approx(2 / 8)
+    assert sign_flip_p(-np.arange(1.0, 5.0)) == sign_flip_p(np.arange(1.0, 5.0))  # two-sided
+    assert math.isnan(sign_flip_p([]))
+
+
+def test_monte_carlo_sign_flip_agrees_with_exact_and_scipy():
+    d = np.random.default_rng(5).normal(0.5, 1.5, 18)
+    exact = sign_flip_p(d, exact_max=18)
+    mc = sign_flip_p(d, n_draws=40000, seed=1)  # 18 > 16 clusters: Monte Carlo
+    ref = sps.permutation_test(
+        (d,), _mean, permutation_type="samples", n_resamples=40000, **_rng_kw(sps.permutation_test, 2)
+    )
+    assert 0.02 < exact < 0.5
+    se = math.sqrt(exact * (1 - exact) / 40000)
+    assert abs(mc - exact) < 4 * se and abs(mc - ref.pvalue) < 6 * se
+    assert sign_flip_p(d, n_draws=40000, seed=1) == mc  # seeded
+    assert sign_flip_p(d, n_draws=40000, seed=2) != mc
+
+
+def test_monte_carlo_sign_flip_has_the_plus_one_correction():
+    d = np.arange(1.0, 41.0)  # 40 positive differences: no random pattern of 2^40 reaches their mean
+    assert sign_flip_p(d, n_draws=999) == pytest.approx(1 / 1000)
+    assert sign_flip_p(np.zeros(30), n_draws=99) == 1.0  # every pattern ties: (99 + 1) / (99 + 1)
+
+
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [(np.ones((2, 2)), "1-d array"), ([1.0, np.nan], "finite differences, got \\[nan\\]")],
+)
+def test_sign_flip_refuses_bad_input(bad, message):
+    with pytest.raises(ValueError, match=message):
+        sign_flip_p(bad)
+    with pytest.raises(ValueError, match="n_draws must be >= 1, got 0"):
+        sign_flip_p(np.ones(20), n_draws=0)
+
+
+def test_holm_by_hand():
+    # sorted: 0.005 x 4 = 0.02, 0.01 x 3 = 0.03, 0.03 x 2 = 0.06, 0.04 x 1 = 0.04 -> max(0.06, 0.04)
+    assert holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    assert holm([0.5, 0.6]) == pytest.approx([1.0, 1.0])  # capped at 1
+    assert holm([0.2]) == [0.2]
+    out = holm([0.01, math.nan, 0.02])  # NaN is not part of the family: k = 2
+    assert out[0] == pytest.approx(0.02) and math.isnan(out[1]) and out[2] == pytest.approx(0.02)
+    assert holm([]) == []
+    with pytest.raises(ValueError, match="p-values must be in \\[0, 1\\], got \\[1.5\\]"):
+        holm([0.1, 1.5])
+
+
+SKEWED = [np.random.default_rng(s).normal(0.5, 1.5, 12) ** 3 for s in range(4)]
+
+
+@pytest.mark.parametrize(("method", "scipy_method"), [("bca", "BCa"), ("percentile", "percentile")])
+@pytest.mark.parametrize("d", SKEWED, ids=lambda d: f"{d[0]:.2f}")
+def test_bootstrap_interval_matches_scipy(d, method, scipy_method):
+    ref = sps.bootstrap(
+        (d,), _mean, n_resamples=20000, method=scipy_method, **_rng_kw(sps.bootstrap, 100)
+    ).confidence_interval
+    lo, hi = bootstrap_ci(
+        d, n_resamples=20000, method=method, seed=1
+    )  # other draws: agreement up to MC error
+    width = ref.high - ref.low
+    assert abs(lo - ref.low) < 0.1 * width and abs(hi - ref.high) < 0.1 * width
+    assert bootstrap_ci(d, n_resamples=20000, method=method, seed=1) == (lo, hi)  # seeded
+
+
+def test_bca_is_not_the_percentile_interval_on_skewed_differences():
+    d = SKEWED[0]
+    bca, pct = bootstrap_ci(d, n_resamples=20000), bootstrap_ci(d, n_resamples=20000, method="percentile")
+    assert abs(bca[0] - pct[0]) > 0.05 * (pct[1] - pct[0])
+    assert bca[0] < d.mean() < bca[1]
+
+
+def test_bootstrap_degenerate_and_bad_input():
+    assert bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)  # BCa undefined: the percentile interval, a point
+    assert all(math.isnan(v) for v in bootstrap_ci([1.0]))
+    with pytest.raises(ValueError, match="method must be 'bca' or 'percentile', got 'basic'"):
+        bootstrap_ci([1.0, 2.0], method="basic")
+    with pytest.raises(ValueError, match="level must be in \\(0, 1\\), got 95"):
+        bootstrap_ci([1.0, 2.0], level=95)
+
+
+def test_clusters_average_the_two_datasets_of_a_room_and_seed():
+    assert cluster_of("LR-1", 0) == cluster_of("LR-2", 0) == ("LR", 0)
+    assert cluster_of("CR-2", 3) == ("CR", 3)
+    with pytest.raises(ValueError, match="'<workspace code>-<group>'.*got 'living_room'"):
+        cluster_of("living_room", 0)
+    ref = {("LR-1", 0): 40.0, ("LR-2", 0): 50.0, ("LR-1", 1): 30.0, ("CR-1", 0): 20.0}
+    agent = {("LR-1", 0): 42.0, ("LR-2", 0): 46.0, ("LR-1", 1): 31.0, ("OF-1", 0): 99.0}
+    assert cluster_differences(agent, ref) == {
+        ("LR", 0): -1.0,
+        ("LR", 1): 1.0,
+    }  # (2 - 4) / 2; OF, CR unpaired
+
+
+def test_compare_to_reference_tests_clusters_and_corrects_for_the_agents():
+    rng = np.random.default_rng(0)
+    keys = [(f"{c}-{g}", s) for c in ("LR", "KT", "OF", "CR") for g in (1, 2) for s in range(3)]
+    ref = {k: float(rng.normal(40, 3)) for k in keys}
+    better = {k: v + 2.0 + float(rng.normal(0, 0.5)) for k, v in ref.items()}
+    same = {k: v + float(rng.normal(0, 0.5)) for k, v in ref.items()}
+    res = compare_to_reference({"paper": ref, "better": better, "same": same}, "paper")
+    assert list(res) == ["better", "same"]
+    b, s = res["better"], res["same"]
+    assert b.clusters == s.clusters == 12
+    d = np.array(list(cluster_differences(better, ref).values()))
+    assert b.mean == pytest.approx(d.mean()) and b.ci_low < b.mean < b.ci_high and b.ci_low > 0
+    assert b.p == pytest.approx(2 / 2**12)  # every cluster better: exact over 4096 patterns
+    assert b.p == sign_flip_p(d) and (b.ci_low, b.ci_high) == bootstrap_ci(d)
+    assert [b.p_holm, s.p_holm] == pytest.approx(holm([b.p, s.p]))
+    assert s.p > 0.05
+    with pytest.raises(ValueError, match="reference agent 'oracle' has no episodes; agents: paper, better"):
+        compare_to_reference({"paper": ref, "better": better}, "oracle")
