@@ -15,7 +15,7 @@ from lcd.align import Alignment, align, warp_mask
 from lcd.baseline import BaselineConfig, classical_change_batch
 from lcd.data.pairs import PairBatch
 from lcd.data.types import Frame, Round
-from lcd.metrics import Scores, pooled_scores, threshold
+from lcd.metrics import Scores, average_precision, pooled_scores, threshold
 
 
 @dataclass(frozen=True)
@@ -88,8 +88,10 @@ def score_masks(pred: np.ndarray, aligned: AlignedRound) -> Scores:
 
 
 def score_probabilities(prob: np.ndarray, aligned: AlignedRound, t: float = 0.5) -> Scores:
-    """``score_masks`` of ``prob > t``."""
-    return score_masks(threshold(prob, t), aligned)
+    """``score_masks`` of ``prob > t``, with the pixel average precision of ``prob`` over the valid pixels."""
+    s = score_masks(threshold(prob, t), aligned)
+    ap = average_precision(prob, aligned.pairs.change, aligned.pairs.valid)
+    return Scores(s.precision, s.recall, s.f_score, ap)
 
 
 def classical_scores(aligned: AlignedRound, config: BaselineConfig = BaselineConfig()) -> Scores:  # noqa: B008

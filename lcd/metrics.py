@@ -33,6 +33,7 @@ import numpy as np
 
 __all__ = [
     "Scores",
+    "average_precision",
     "confusion",
     "f_score",
     "mean_image_scores",
@@ -46,11 +47,13 @@ MaskStack = np.ndarray | Sequence[np.ndarray]
 
 @dataclass(frozen=True)
 class Scores:
-    """Precision, recall and F-score, each a fraction in [0, 1]."""
+    """Precision, recall and F-score, each a fraction in [0, 1]; pixel average precision when scored
+    from probabilities (threshold-free, :func:`average_precision`), else None."""
 
     precision: float  # fraction in [0, 1]
     recall: float  # fraction in [0, 1]
     f_score: float  # fraction in [0, 1]
+    average_precision: float | None = None  # fraction in [0, 1]; None when scored from masks
 
     def points(self) -> tuple[float, float, float]:
         """(precision, recall, F) in points (100x), as reports print them."""
@@ -221,3 +224,39 @@ def threshold(prob: np.ndarray, t: float = 0.5) -> np.ndarray:
     if not 0.0 <= t <= 1.0:
         raise ValueError(f"t must be in [0, 1], got {t}")
     return prob > t
+
+
+def average_precision(prob: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None) -> float:
+    """Pixel average precision of change probabilities: the area under the step precision-recall curve.
+
+    AP = sum over distinct thresholds, highest first, of (R_n - R_{n-1}) P_n,
+    pooled over every valid pixel of every image (scikit-learn's
+    ``average_precision_score`` definition; tied scores form one threshold).
+    It ranks pixels and ignores calibration, so a detector that fires less at
+    0.5 but orders pixels well is not penalised. 1 when there is no change to
+    find (nothing can be missed), as for recall.
+
+    Raises:
+        ValueError: on mismatched shapes, a non-float ``prob`` or non-bool masks.
+    """
+    prob = np.asarray(prob)
+    if not np.issubdtype(prob.dtype, np.floating):
+        raise ValueError(f"prob must be a float array, got dtype {prob.dtype}")
+    gt = _check_mask("gt", gt)
+    if gt.shape != prob.shape:
+        raise ValueError(f"prob {prob.shape} and gt {gt.shape} differ in shape")
+    keep = np.ones(prob.shape, bool) if valid is None else _check_mask("valid", valid)
+    if keep.shape != prob.shape:
+        raise ValueError(f"valid {keep.shape} and prob {prob.shape} differ in shape")
+    scores, labels = prob[keep].astype(np.float64), gt[keep]
+    positives = int(labels.sum())
+    if positives == 0:
+        return 1.0
+    order = np.argsort(-scores, kind="stable")
+    scores, labels = scores[order], labels[order]
+    tp = np.cumsum(labels)
+    last = np.r_[np.flatnonzero(np.diff(scores)), scores.size - 1]  # the last pixel of each distinct score
+    tp = tp[last]
+    precision = tp / (last + 1)
+    recall = tp / positives
+    return float(np.sum(np.diff(np.r_[0.0, recall]) * precision))

@@ -438,7 +438,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def _base_info(self) -> dict[str, Any]:
         assert self._run is not None
         n = len(self._obs) if self._obs is not None else 0
-        counts = {k: self._run.kb.count(kind=k) for k in ("reference", "prior", "detected")}
+        counts = self._run.kb_counts()
         return {
             "dataset": self._run.dataset.name,
             "workspace": self._run.dataset.workspace,

@@ -118,7 +118,8 @@ class Dataset:
     ``reference`` trains generation 1, ``retrain`` (the other group) feeds the
     lifelong retraining, ``validation`` (a fresh placement of the retrain group
     on its own drive) gives rewards, ``test`` (the named group) is held out.
-    ``extra`` rounds serve many-generation lifelong runs.
+    ``extra`` rounds serve many-generation lifelong runs. ``test_seen`` (optional)
+    is a held-out placement of the retrain group: a second test, of what was learnt.
     """
 
     name: str
@@ -128,11 +129,14 @@ class Dataset:
     validation: Round
     test: Round
     extra: tuple[Round, ...] = ()
+    test_seen: Round | None = None
 
     def rounds(self) -> dict[str, Round]:
-        """Every round by its name (roles and extras together)."""
+        """Every round by its name (roles, extras and the seen-group test together)."""
         out = {r.name: r for r in (self.reference, self.retrain, self.validation, self.test)}
         out.update({r.name: r for r in self.extra})
+        if self.test_seen is not None:
+            out[self.test_seen.name] = self.test_seen
         return out
 
     def reference_frame(self, frame: Frame) -> Frame:

@@ -258,6 +258,16 @@ def train_generation1(
     return model.eval()
 
 
+def _check_index(index: np.ndarray, num_pairs: int, config: DetectorConfig) -> np.ndarray:
+    want = (config.retrain_iterations, config.batch_size)
+    if not isinstance(index, np.ndarray) or index.shape != want or index.dtype.kind not in "iu":
+        got = getattr(index, "shape", type(index).__name__)
+        raise ValueError(f"retraining index must be an integer array of shape {want}, got {got}")
+    if index.size and (index.min() < 0 or index.max() >= num_pairs):
+        raise ValueError(f"retraining index holds values outside [0, {num_pairs}) (the pairs' count)")
+    return index.astype(np.int64)
+
+
 def retrain_decoder(
     model: CSCDNet,
     config: DetectorConfig,
@@ -267,6 +277,7 @@ def retrain_decoder(
     progress: bool = True,
     *,
     max_cache_bytes: int = DEFAULT_MAX_CACHE_BYTES,
+    index: np.ndarray | None = None,
 ) -> CSCDNet:
     """A copy of ``model`` whose decoder is trained on ``pairs`` with the encoder frozen.
 
@@ -282,6 +293,8 @@ def retrain_decoder(
             the cache fits ``max_cache_bytes`` (else a RuntimeWarning says why not).
         progress: show a tqdm bar.
         max_cache_bytes: the largest cache; ``use_cache=True`` beyond it is a ValueError.
+        index: ``(retrain_iterations, batch_size)`` pair indices of every batch
+            (None: shuffled epochs from the seed's batch stream).
 
     Returns:
         The retrained copy, encoder frozen, in eval mode.
@@ -297,8 +310,11 @@ def retrain_decoder(
     _check_batch(pairs, config, None, "retraining pairs")
     model = copy.deepcopy(model).freeze_encoder().train()
     dev = next(model.parameters()).device
-    rng = child_rng(seed, "detect", "retrain", "batches")
-    index = batch_indices(rng, len(pairs), config.batch_size, config.retrain_iterations)
+    if index is None:
+        rng = child_rng(seed, "detect", "retrain", "batches")
+        index = batch_indices(rng, len(pairs), config.batch_size, config.retrain_iterations)
+    else:
+        index = _check_index(index, len(pairs), config)
     change, valid = masks_to_tensor(pairs.change, dev), masks_to_tensor(pairs.valid, dev)
     size = (config.height, config.width)
     cache = None

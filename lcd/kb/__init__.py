@@ -27,7 +27,16 @@ from lcd.kb.errors import (
 from lcd.kb.report import VerifyReport, info, verify
 from lcd.kb.schema import SCHEMA_VERSION
 from lcd.kb.store import FAULT_STEPS, CleanupReport, GenerationInfo, KnowledgeBase
-from lcd.kb.types import KINDS, PRIOR_SOURCES, DetectedEntry, Entry, PriorEntry, ReferenceEntry, entries_equal
+from lcd.kb.types import (
+    KINDS,
+    PRIOR_SOURCES,
+    DetectedEntry,
+    Entry,
+    PriorEntry,
+    ReferenceEntry,
+    RejectedEntry,
+    entries_equal,
+)
 
 __all__ = [
     "FAULT_STEPS",
@@ -46,6 +55,7 @@ __all__ = [
     "LockedError",
     "PriorEntry",
     "ReferenceEntry",
+    "RejectedEntry",
     "SchemaVersionError",
     "VerifyReport",
     "entries_equal",

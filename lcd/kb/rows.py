@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from lcd.kb.blobs import blob_name, encode_blob
-from lcd.kb.types import DetectedEntry, Entry, PriorEntry, ReferenceEntry
+from lcd.kb.types import DETECTED_SOURCES, DetectedEntry, Entry, PriorEntry, ReferenceEntry, RejectedEntry
 
 __all__ = ["BLOB_COLUMNS", "COLUMNS", "Blob", "dumps", "encode_entries", "entry_row", "row_entry"]
 
@@ -119,10 +119,13 @@ def row_entry(row: dict[str, Any], arrays: dict[str, np.ndarray]) -> Entry:
             **ids,
         )
     if kind == "detected":
-        if row["source"] != "detected":
-            raise ValueError(f"source is {row['source']!r}, a detected entry's source is 'detected'")
+        if row["source"] not in DETECTED_SOURCES:
+            raise ValueError(
+                f"source is {row['source']!r}, a detected entry's source is one of {DETECTED_SOURCES}"
+            )
         bbox = None if row["bbox"] is None else tuple(_loads(row, "bbox"))
-        return DetectedEntry(
+        cls = RejectedEntry if row["source"] == "rejected" else DetectedEntry
+        return cls(
             rgb=arrays["rgb"],
             mask=arrays["mask"],
             frame_rgb=arrays["frame_rgb"],

@@ -33,14 +33,14 @@ from lcd.kb.blobs import fsync_dir, read_blob, scan_blobs
 from lcd.kb.commit import FAULT_STEPS, GenerationInfo, commit_generation, no_fault
 from lcd.kb.errors import GenerationError, KnowledgeBaseError, LockedError
 from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, row_entry
-from lcd.kb.types import KINDS, PRIOR_SOURCES, Entry
+from lcd.kb.types import DETECTED_SOURCES, KINDS, PRIOR_SOURCES, Entry
 
 __all__ = ["BLOBS", "DB_NAME", "FAULT_STEPS", "CleanupReport", "GenerationInfo", "KnowledgeBase"]
 
 DB_NAME = "kb.sqlite"
 LOCK_NAME = "kb.lock"
 BLOBS = "blobs"
-SOURCES = ("reference", *PRIOR_SOURCES, "detected")
+SOURCES = ("reference", *PRIOR_SOURCES, *DETECTED_SOURCES)
 log = logging.getLogger("lcd.kb")
 
 
@@ -229,7 +229,7 @@ class KnowledgeBase:
         Args:
             generation: a committed generation, or None for the latest.
             kind: only entries of this kind ("reference", "prior", "detected").
-            source: only entries of this source ("reference", "generic", "coco", "detected").
+            source: only entries of this source ("reference", "generic", "coco", "detected", "rejected").
             since: only entries committed at generations >= ``since`` (None: from the first);
                 only the selected entries' blobs are read.
 

@@ -7,6 +7,10 @@
 - :class:`DetectedEntry` (kind ``"detected"``): an object the detector found on
   a live frame: the frame and its predicted mask, the object crop, and who
   admitted it.
+- :class:`RejectedEntry` (kind ``"detected"``, source ``"rejected"``): a
+  candidate the policy rejected, kept so that retraining can learn it as
+  not-change (``LifelongConfig.rejected = "negative"``); its ``frame_mask`` is
+  the union of the admitted candidates of its frame (possibly empty).
 
 Entries are frozen. ``generation`` and ``entry_id`` are ``None`` on an entry
 that is about to be committed and filled in on every entry read back from a
@@ -36,11 +40,13 @@ __all__ = [
     "Entry",
     "PriorEntry",
     "ReferenceEntry",
+    "RejectedEntry",
     "entries_equal",
 ]
 
 KINDS = ("reference", "prior", "detected")
 PRIOR_SOURCES = ("generic", "coco")  # sources of a PriorEntry; a DetectedEntry's source is "detected"
+DETECTED_SOURCES = ("detected", "rejected")  # sources of kind "detected": admitted, rejected
 
 
 # -- validation helpers --------------------------------------------------------------
@@ -303,6 +309,17 @@ class DetectedEntry:
         if self.bbox is not None:
             meta["bbox"] = list(self.bbox)
         return ObjectPrior(self.rgb, self.mask, self.category, "detected", self.filter_score, meta)
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class RejectedEntry(DetectedEntry):
+    """A candidate the policy rejected: negative evidence, never a prior to paste.
+
+    Same fields as :class:`DetectedEntry`; ``policy`` names the policy that
+    rejected it and ``frame_mask`` holds the admitted pixels of its frame.
+    """
+
+    source: ClassVar[str] = "rejected"
 
 
 Entry = ReferenceEntry | PriorEntry | DetectedEntry

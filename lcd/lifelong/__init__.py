@@ -12,6 +12,7 @@ from lcd.lifelong.policy import (
     AdmissionPolicy,
     PolicyContext,
     admit_none,
+    anti_oracle_policy,
     oracle_policy,
     paper_policy,
     paper_policy_without_filter,
@@ -19,6 +20,7 @@ from lcd.lifelong.policy import (
 from lcd.lifelong.run import GenerationResult, LifelongRun
 
 __all__ = [
+    "anti_oracle_policy",
     "Admission",
     "AdmissionPolicy",
     "GenerationResult",

@@ -27,6 +27,10 @@ class LifelongConfig:
     retrain_iterations: int | None = None  # decoder steps per retraining (None: the detector preset's)
     filter_epochs: int | None = None  # epochs of each filter fit (None: the filter preset's)
     recent_generations: int | None = None  # detections of the last N generations feed retraining (None: all)
+    rejected: str = "ignore"  # what a rejected candidate teaches: "ignore" (paper) or "negative" (not-change)
+    sampling: str = "epochs"  # retraining batches: "epochs" (shuffled epochs of one set) or "balanced"
+    kb_share: float = 0.5  # "balanced": share of batch slots from the knowledge base's own frames
+    retrain_seed: int = 0  # salt of every retraining stream (0: the run seed's own; else a noise-floor rerun)
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -39,21 +43,45 @@ class LifelongConfig:
             raise ValueError("synthetic_pairs must be >= 0 and bank_per_category >= 1")
         if not 0.0 <= self.detected_share <= 1.0 or not 0.0 <= self.filter_threshold <= 1.0:
             raise ValueError("detected_share and filter_threshold must be in [0, 1]")
+        if self.rejected not in REJECTED_MODES:
+            raise ValueError(f"unknown rejected mode {self.rejected!r}; valid: {', '.join(REJECTED_MODES)}")
+        if self.sampling not in SAMPLING_MODES:
+            raise ValueError(f"unknown sampling {self.sampling!r}; valid: {', '.join(SAMPLING_MODES)}")
+        if isinstance(self.kb_share, bool) or not 0.0 <= self.kb_share <= 1.0:
+            raise ValueError(f"kb_share must be in [0, 1], got {self.kb_share!r}")
+        if (
+            not isinstance(self.retrain_seed, int)
+            or isinstance(self.retrain_seed, bool)
+            or self.retrain_seed < 0
+        ):
+            raise ValueError(f"retrain_seed must be an int >= 0, got {self.retrain_seed!r}")
         for name in _OPTIONAL_OVERRIDES:
             value = getattr(self, name)
             if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
                 raise ValueError(f"{name} must be None or an int >= 1, got {value!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready fields; the preset overrides are left out while None (run identities stay stable)."""
+        """JSON-ready fields; the preset overrides while None and the later fields at their defaults
+        are left out (run identities made before they existed stay stable)."""
         d = asdict(self)
         for name in _OPTIONAL_OVERRIDES:
             if d[name] is None:
+                del d[name]
+        for name, default in _LATER_DEFAULTS.items():
+            if d[name] == default:
                 del d[name]
         return d
 
 
 _OPTIONAL_OVERRIDES = ("retrain_iterations", "filter_epochs", "recent_generations")
+REJECTED_MODES = ("ignore", "negative")
+SAMPLING_MODES = ("epochs", "balanced")
+_LATER_DEFAULTS: dict[str, Any] = {
+    "rejected": "ignore",
+    "sampling": "epochs",
+    "kb_share": 0.5,
+    "retrain_seed": 0,
+}
 
 
 _PRESETS = {

@@ -72,3 +72,15 @@ def oracle_policy(
         return Admission(np.array([t.is_real for t in truths], bool), filter_generic, "oracle")
 
     return policy
+
+
+def anti_oracle_policy(
+    truth_of: Callable[[Observation], list[CandidateTruth]], filter_generic: bool = True
+) -> AdmissionPolicy:
+    """A policy that admits exactly the false alarms (analysis only: the benchmark's lower control)."""
+
+    def policy(obs: Observation, ctx: PolicyContext) -> Admission:
+        truths = truth_of(obs)
+        return Admission(np.array([not t.is_real for t in truths], bool), filter_generic, "anti-oracle")
+
+    return policy

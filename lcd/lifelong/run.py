@@ -39,11 +39,17 @@ from lcd.detect.train import predict, retrain_decoder
 from lcd.evaluate import AlignedRound, align_round, score_probabilities
 from lcd.faults import fault_point
 from lcd.generic import GENERIC_SYNTH, generic_detector
-from lcd.kb import DetectedEntry, KnowledgeBase, PriorEntry, ReferenceEntry
+from lcd.kb import DetectedEntry, KnowledgeBase, PriorEntry, ReferenceEntry, RejectedEntry
 from lcd.lifelong.config import LifelongConfig
 from lcd.lifelong.observe import Observation, observe, truth
 from lcd.lifelong.policy import Admission, AdmissionPolicy, PolicyContext
-from lcd.lifelong.training import detected_entries, detections_since, generic_priors, retraining_set
+from lcd.lifelong.training import (
+    balanced_set,
+    detected_entries,
+    detections_since,
+    generic_priors,
+    retraining_set,
+)
 from lcd.metrics import Scores
 from lcd.priors import PriorFilter, filter_config, generic_bank
 from lcd.seeding import child_rng, child_seed
@@ -67,12 +73,25 @@ class GenerationResult:
     filtered: bool
     generic_kept: int
     kb_counts: dict[str, int]
+    test_seen: Scores | None = None  # the held-out placement of the learnt group (when the dataset has one)
 
     def to_json(self) -> dict[str, Any]:
+        """JSON-ready; ``test_seen`` only when scored, and no score's AP when None (so records of
+        datasets without a seen-group test read as before)."""
         d = asdict(self)
-        d["validation"] = asdict(self.validation)
-        d["test"] = None if self.test is None else asdict(self.test)
+        for key in ("validation", "test", "test_seen"):
+            value = getattr(self, key)
+            d[key] = None if value is None else _scores_json(value)
+        if d["test_seen"] is None:
+            del d["test_seen"]
         return d
+
+
+def _scores_json(s: Scores) -> dict[str, Any]:
+    d = asdict(s)
+    if d["average_precision"] is None:
+        del d["average_precision"]
+    return d
 
 
 class LifelongRun:
@@ -192,6 +211,8 @@ class LifelongRun:
                     d = json.loads(line)
                     d["validation"] = Scores(**d["validation"])
                     d["test"] = None if d["test"] is None else Scores(**d["test"])
+                    if d.get("test_seen") is not None:
+                        d["test_seen"] = Scores(**d["test_seen"])
                     out.append(GenerationResult(**d))
                 except (json.JSONDecodeError, KeyError, TypeError) as exc:
                     raise ValueError(f"{path} line {number}: not a generation's metrics ({exc!r})") from None
@@ -243,10 +264,18 @@ class LifelongRun:
             previous = self.model
         else:
             previous, _, _ = load_checkpoint(self.checkpoint_path(g - 1), expected_config=self.det_cfg)
-        pairs = retraining_set(self.kb, g, self.cfg, self.synth, child_rng(self.seed, "retrain-set", g))
-        return retrain_decoder(
-            previous, self.det_cfg, pairs, child_seed(self.seed, "retrain", g), progress=self.progress
-        )
+        salt: tuple[int | str, ...] = () if self.cfg.retrain_seed == 0 else ("salt", self.cfg.retrain_seed)
+        index = None
+        if self.cfg.sampling == "balanced":
+            c = self.det_cfg
+            pairs, index = balanced_set(self.kb, g, self.cfg, self.synth, child_seed(self.seed, "retrain-set", g, *salt),
+                                        c.retrain_iterations, c.batch_size)  # fmt: skip
+        else:
+            pairs = retraining_set(
+                self.kb, g, self.cfg, self.synth, child_rng(self.seed, "retrain-set", g, *salt)
+            )
+        return retrain_decoder(previous, self.det_cfg, pairs, child_seed(self.seed, "retrain", g, *salt),
+                               progress=self.progress, index=index)  # fmt: skip
 
     def aligned(self, round_name: str) -> AlignedRound:
         """A dataset round aligned to the reference frames (computed once)."""
@@ -270,9 +299,18 @@ class LifelongRun:
         """Ground-truth overlap of an observation's candidates (analysis and oracles only)."""
         return truth(obs, self.aligned(obs.round_name))
 
+    def kb_counts(self, generation: int | None = None) -> dict[str, int]:
+        """Entries by kind up to ``generation`` (default: all): reference, prior, detected (admitted), and
+        rejected when the run keeps rejected candidates."""
+        counts = {k: self.kb.count(generation, k) for k in ("reference", "prior")}
+        counts["detected"] = self.kb.count(generation, "detected", source="detected")
+        if self.cfg.rejected == "negative":
+            counts["rejected"] = self.kb.count(generation, "detected", source="rejected")
+        return counts
+
     def context(self, round_name: str) -> PolicyContext:
         _, scores = generic_priors(self.kb, self.generation)
-        counts = {k: self.kb.count(kind=k) for k in ("reference", "prior", "detected")}
+        counts = self.kb_counts()
         last = self.results[-1].validation.f_score if self.results else 0.0
         return PolicyContext(self.generation + 1, round_name, counts, last, scores)
 
@@ -308,7 +346,7 @@ class LifelongRun:
         previous_filter = self.filter
         if admission.filter_generic:
             since = detections_since(self.cfg, g)
-            positives = [e.to_prior() for e in self.kb.entries(kind="detected", since=since)
+            positives = [e.to_prior() for e in self.kb.entries(kind="detected", source="detected", since=since)
                          if isinstance(e, DetectedEntry)]  # fmt: skip
             positives += [e.to_prior() for e in detected]
             self.filter = self._fit_filter(g, positives)
@@ -340,13 +378,17 @@ class LifelongRun:
             self.filter = previous_filter  # the generation did not happen
             raise
         self.model, self._model_generation = trained[0], g
-        if obs.round_name not in (self.dataset.validation.name, self.dataset.test.name):
+        held = {self.dataset.validation.name, self.dataset.test.name}
+        if self.dataset.test_seen is not None:
+            held.add(self.dataset.test_seen.name)
+        if obs.round_name not in held:
             self._aligned.pop(obs.round_name, None)  # learnt from: its frames live on in the knowledge base
         save_checkpoint(self.checkpoint_path(g), self.model, self.det_cfg, {"generation": g})
         fault_point("run.checkpoint_saved")
         return self._finish(g, obs.round_name, admission.policy, note)
 
     def _detected_entries(self, obs: Observation, admission: Admission) -> list[DetectedEntry]:
+        """The admitted candidates as entries, then (``rejected="negative"``) the rejected ones."""
         out = []
         live_round = self.dataset.rounds()[obs.round_name]
         labels: dict[int, np.ndarray] = {}
@@ -355,7 +397,10 @@ class LifelongRun:
             i = int(obs.frame_of[j])
             labels.setdefault(i, np.zeros(obs.valid.shape[1:], bool))
             labels[i] |= c.full_mask()
-        for j in np.flatnonzero(admission.admit):
+        chosen = list(np.flatnonzero(admission.admit))
+        if self.cfg.rejected == "negative":
+            chosen += list(np.flatnonzero(~admission.admit))
+        for j in chosen:
             c = obs.candidates[j]
             i = int(obs.frame_of[j])
             h = obs.homographies[i]
@@ -364,11 +409,12 @@ class LifelongRun:
                     "homography": None if h is None else h.tolist()}  # fmt: skip
             prior = to_prior(c, obs.live[i])
             prior = replace(prior, meta={**prior.meta, **meta})
+            entry_type = DetectedEntry if admission.admit[j] else RejectedEntry
             out.append(
-                DetectedEntry.from_prior(
+                entry_type.from_prior(
                     prior,
                     frame_rgb=obs.live[i],
-                    frame_mask=labels[i],
+                    frame_mask=labels[i] if i in labels else np.zeros(obs.valid.shape[1:], bool),
                     round=obs.round_name,
                     frame_id=i,
                     confidence=c.confidence,
@@ -404,12 +450,15 @@ class LifelongRun:
         prob = predict(self.model, a.pairs.ref, a.pairs.live, ref_cache=self._ref_maps)
         return score_probabilities(prob, a, self.cfg.threshold)
 
+    def _score_seen(self) -> Scores | None:
+        seen = self.dataset.test_seen
+        return self.evaluate(seen.name) if self.evaluate_test and seen is not None else None
+
     def _finish(self, g: int, round_name: str | None, policy: str, note: dict[str, Any]) -> GenerationResult:
         """Evaluate detector ``g`` and append its metrics line (everything from the knowledge base and ``note``)."""
         kept, _ = generic_priors(self.kb, g)
-        added = {
-            k: self.kb.count(g, k) - (self.kb.count(g - 1, k) if g > 1 else 0) for k in ("prior", "detected")
-        }
+        now, before = self.kb_counts(g), (self.kb_counts(g - 1) if g > 1 else {})
+        added = {k: now[k] - before.get(k, 0) for k in ("prior", "detected")}
         result = GenerationResult(
             generation=g,
             round_name=round_name,
@@ -422,7 +471,8 @@ class LifelongRun:
             dropped=int(note.get("dropped", 0)),
             filtered=g > 1 and added["prior"] > 0,
             generic_kept=len(kept),
-            kb_counts={k: self.kb.count(g, k) for k in ("reference", "prior", "detected")},
+            kb_counts=now,
+            test_seen=self._score_seen(),
         )
         self.results.append(result)
         self._write_metrics()

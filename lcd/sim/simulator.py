@@ -7,6 +7,8 @@ any process, with byte-identical results:
 - ``reference``: no small objects; its frames are the reference frames.
 - ``group1`` / ``group2``: objects of one group (the paper's live rounds).
 - ``val_group1`` / ``val_group2``: a fresh placement of that group on its own drive.
+- ``seen_group1`` / ``seen_group2``: another fresh placement of that group, a
+  test drive of the group the robot learnt from (forgetting shows there).
 - ``extra_007_g1``, ``extra_008_g12`` ...: further rounds for long lifelong
   runs (``g1``: group 1, ``g2``: group 2, ``g12``: both mixed).
 """
@@ -44,7 +46,8 @@ preset. Rebuilding the static world (15-45 ms) bounds that memory; the frames
 do not change (tests/lcd/sim/test_world_rebuild.py).
 """
 _EXTRA = re.compile(r"^extra_(\d{3,})_g(1|2|12)$")
-_FIXED = {"reference": (), "group1": (1,), "group2": (2,), "val_group1": (1,), "val_group2": (2,)}
+_FIXED = {"reference": (), "group1": (1,), "group2": (2,), "val_group1": (1,), "val_group2": (2,),
+          "seen_group1": (1,), "seen_group2": (2,)}  # fmt: skip
 
 
 def _json_native(value: object) -> object:
@@ -186,13 +189,20 @@ class Workspace:
         return tuple(frames)
 
     def dataset(
-        self, test_group: int, extra_rounds: int = 0, extra_groups: str = "retrain", progress: bool = False
+        self,
+        test_group: int,
+        extra_rounds: int = 0,
+        extra_groups: str = "retrain",
+        progress: bool = False,
+        seen_test: bool = False,
     ) -> Dataset:
         """The paper's dataset ``<code>-<test_group>``: reference, retrain (other group), validation, test.
 
         ``extra_rounds`` further drives follow the retraining round; ``extra_groups``
         is "retrain" (the retraining group, so the test group stays unseen: the
         default), or "1", "2", "mixed", "alternate" as in ``extra_round_names``.
+        ``seen_test`` adds ``seen_group<other>``, a held-out placement of the
+        retraining group (``Dataset.test_seen``).
         """
         if test_group not in (1, 2):
             raise ValueError(f"test_group must be 1 or 2, got {test_group!r}")
@@ -204,6 +214,7 @@ class Workspace:
             for n in ("reference", f"group{other}", f"val_group{other}", f"group{test_group}")
         }
         extra = tuple(self.drive(n, progress) for n in extra_round_names(extra_rounds, extra_groups))
+        seen = self.drive(f"seen_group{other}", progress) if seen_test else None
         return Dataset(
             name=f"{self.code}-{test_group}",
             workspace=self.kind,
@@ -212,6 +223,7 @@ class Workspace:
             validation=rounds[f"val_group{other}"],
             test=rounds[f"group{test_group}"],
             extra=extra,
+            test_seen=seen,
         )
 
     def close(self) -> None:

@@ -11,6 +11,7 @@ from hypothesis.extra.numpy import arrays
 
 from lcd.metrics import (
     Scores,
+    average_precision,
     confusion,
     f_score,
     mean_image_scores,
@@ -156,3 +157,38 @@ def test_scores_are_fractions_and_pooling_matches_counts(pred, gt, valid) -> Non
             assert 0.0 <= v <= 1.0
     assert pooled_scores(pred, gt, valid) == scores_from_counts(*confusion(pred, gt, valid))
     assert f_score(pred, gt) == f_score(gt, pred)  # F is symmetric in pred and gt
+
+
+def _ap_by_definition(prob: np.ndarray, gt: np.ndarray) -> float:
+    """AP = sum_n (R_n - R_{n-1}) P_n over every distinct threshold, highest first (slow, for checks)."""
+    ap, last_recall = 0.0, 0.0
+    for t in sorted(set(prob.ravel().tolist()), reverse=True):
+        pred = prob >= t
+        tp = int((pred & gt).sum())
+        recall = tp / gt.sum()
+        ap += (recall - last_recall) * tp / pred.sum()
+        last_recall = recall
+    return ap
+
+
+def test_average_precision_hand_computed() -> None:
+    prob = np.array([0.9, 0.8, 0.7, 0.6], np.float32)
+    gt = np.array([True, False, True, False])
+    assert average_precision(prob, gt) == pytest.approx(0.5 * 1.0 + 0.5 * (2 / 3))
+
+
+def test_average_precision_equals_its_definition_with_ties_and_invalid_pixels() -> None:
+    rng = np.random.default_rng(3)
+    prob = np.round(rng.random((2, 9, 7)), 1).astype(np.float32)  # many ties
+    gt, valid = rng.random((2, 9, 7)) < 0.3, rng.random((2, 9, 7)) < 0.8
+    assert average_precision(prob, gt, valid) == pytest.approx(_ap_by_definition(prob[valid], gt[valid]))
+
+
+def test_average_precision_ignores_calibration_and_handles_no_change() -> None:
+    gt = np.array([[True, False, False]])
+    assert average_precision(np.array([[0.3, 0.2, 0.1]], np.float32), gt) == 1.0  # ranked first, below 0.5
+    assert average_precision(np.array([[0.3, 0.2, 0.1]], np.float32), np.zeros((1, 3), bool)) == 1.0
+    with pytest.raises(ValueError, match="float"):
+        average_precision(np.ones((1, 3), np.int64), gt)
+    with pytest.raises(ValueError, match="shape"):
+        average_precision(np.ones((1, 2), np.float32), gt)

@@ -1,0 +1,222 @@
+"""Which retraining protocol lets admission decide the outcome: episodes of several drives, side by side.
+
+Each episode is a :class:`~lcd.lifelong.LifelongRun` over one dataset and
+seed: generation 1, then one generation per drive (the retraining drive and
+``drives - 1`` fresh placements of the same group), scored every generation
+on the validation drive, the test drive (the other group) and a held-out
+placement of the learnt group, at the fixed threshold and by pixel average
+precision. A *variant* is a named set of ``LifelongConfig`` overrides; a
+*policy* is ``paper``, ``oracle``, ``anti-oracle`` or ``none``. Records::
+
+    OUT/records/<dataset>_seed<k>_<variant>_<policy>.json   one episode (resumable: skipped when present)
+
+Run::
+
+    python -m lcd.experiments.protocol OUT --datasets LR-1,CR-1 --seeds 0 --drives 5 \\
+        --variant 'bal=rejected=negative,sampling=balanced,kb_share=0.8' --jobs 2
+
+``--summary`` prints a table of the final generation over the records in OUT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lcd.experiments.datasets import parse_datasets
+from lcd.lifelong import (
+    AdmissionPolicy,
+    LifelongRun,
+    admit_none,
+    anti_oracle_policy,
+    lifelong_config,
+    oracle_policy,
+    paper_policy,
+)
+
+POLICIES = ("paper", "oracle", "anti-oracle", "none")
+DEFAULT_VARIANTS = {
+    "v0": {},
+    "negative": {"rejected": "negative"},
+    "balanced": {"rejected": "negative", "sampling": "balanced", "kb_share": 0.8},
+}
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One (dataset, seed, variant, policy) of the measurement."""
+
+    kind: str
+    group: int
+    seed: int
+    variant: str
+    overrides: tuple[tuple[str, Any], ...]
+    policy: str
+    drives: int
+    preset: str
+
+    @property
+    def name(self) -> str:
+        from lcd.experiments.datasets import dataset_name
+
+        return f"{dataset_name(self.kind, self.group)}_seed{self.seed}_{self.variant}_{self.policy}"
+
+
+def _policy(name: str, run: LifelongRun) -> AdmissionPolicy:
+    if name == "paper":
+        return paper_policy
+    if name == "oracle":
+        return oracle_policy(run.truth)
+    if name == "anti-oracle":
+        return anti_oracle_policy(run.truth)
+    return admit_none
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True)
+        return out.stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def run_episode(ep: Episode, out: Path, cache: str | None) -> dict[str, Any]:
+    """Run (or resume) one episode and write its record; returns the record."""
+    import torch
+
+    from lcd.sim import Workspace
+
+    torch.set_num_threads(1)
+    start = time.time()
+    cfg = lifelong_config(ep.preset, **dict(ep.overrides))
+    with Workspace(ep.kind, seed=ep.seed, preset=ep.preset) as ws:
+        ds = ws.dataset(ep.group, extra_rounds=ep.drives - 1, seen_test=True)
+    run_dir = out / "runs" / ep.name
+    with LifelongRun(run_dir, ds, cfg, seed=ep.seed, cache_dir=cache) as run:
+        results = run.run(_policy(ep.policy, run))
+        gens = [r.to_json() for r in results]
+    record = {
+        "episode": ep.name,
+        "dataset": ds.name,
+        "workspace": ep.kind,
+        "seed": ep.seed,
+        "variant": ep.variant,
+        "policy": ep.policy,
+        "drives": ep.drives,
+        "preset": ep.preset,
+        "lifelong": cfg.to_dict(),
+        "generations": gens,
+        "seconds": round(time.time() - start, 1),
+        "commit": _commit(),
+        "command": " ".join(sys.argv),
+    }
+    path = out / "records" / f"{ep.name}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=1))
+    os.replace(tmp, path)
+    return record
+
+
+def _parse_variant(spec: str) -> tuple[str, dict[str, Any]]:
+    """``name=key=value,key=value`` (values parsed as JSON where they parse, else strings)."""
+    name, sep, rest = spec.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"variant {spec!r}: expected NAME=key=value,...")
+    overrides: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise argparse.ArgumentTypeError(f"variant {spec!r}: {item!r} is not key=value")
+        try:
+            overrides[key] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[key] = value
+    return name, overrides
+
+
+def summary(out: Path) -> str:
+    """A markdown table of the final generation: test F / AP, seen F / AP per (variant, policy)."""
+    rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for path in sorted((out / "records").glob("*.json")):
+        rec = json.loads(path.read_text())
+        rows.setdefault((rec["variant"], rec["policy"]), []).append(rec)
+    lines = [
+        "| variant | policy | n | test F | test AP | seen F | seen AP | admitted real % |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for (variant, policy), recs in sorted(rows.items()):
+        last = [r["generations"][-1] for r in recs]
+
+        def mean(key: str, score: str, last: list[dict[str, Any]] = last) -> float:
+            vals = [g[key][score] for g in last if g.get(key)]
+            return 100.0 * float(np.mean(vals)) if vals else float("nan")
+
+        real = [
+            g["admitted_real"] for r in recs for g in r["generations"][1:] if g["admitted_real"] is not None
+        ]
+        lines.append(
+            f"| {variant} | {policy} | {len(recs)} | {mean('test', 'f_score'):.1f} | "
+            f"{mean('test', 'average_precision'):.1f} | {mean('test_seen', 'f_score'):.1f} | "
+            f"{mean('test_seen', 'average_precision'):.1f} | {100 * np.mean(real) if real else float('nan'):.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m lcd.experiments.protocol", description=__doc__.split("\n")[0])
+    p.add_argument("out", type=Path)
+    p.add_argument("--datasets", default="LR-1")
+    p.add_argument("--seeds", default="0")
+    p.add_argument("--drives", type=int, default=5)
+    p.add_argument("--policies", default="paper,oracle,anti-oracle")
+    p.add_argument(
+        "--variant",
+        action="append",
+        type=_parse_variant,
+        default=None,
+        help="NAME=key=value,... LifelongConfig overrides (repeatable; default: v0, negative, balanced)",
+    )
+    p.add_argument("--preset", default="quick")
+    p.add_argument("--cache", default="runs/cache")
+    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--summary", action="store_true", help="print the table of the records in OUT and exit")
+    args = p.parse_args(argv)
+    if args.summary:
+        print(summary(args.out))
+        return 0
+    policies = args.policies.split(",")
+    bad = sorted(set(policies) - set(POLICIES))
+    if bad:
+        p.error(f"unknown policies {bad}; valid: {', '.join(POLICIES)}")
+    variants = dict(args.variant) if args.variant else DEFAULT_VARIANTS
+    for ov in variants.values():
+        lifelong_config(args.preset, **ov)  # a bad override fails here, before any work
+    eps = [Episode(kind, group, int(s), v, tuple(sorted(ov.items())), pol, args.drives, args.preset)
+           for kind, group in parse_datasets(args.datasets) for s in args.seeds.split(",")
+           for v, ov in variants.items() for pol in policies]  # fmt: skip
+    todo = [e for e in eps if not (args.out / "records" / f"{e.name}.json").exists()]
+    print(f"{len(eps)} episodes, {len(todo)} to run", flush=True)
+    with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
+        for rec in pool.map(run_episode, todo, [args.out] * len(todo), [args.cache] * len(todo)):
+            last = rec["generations"][-1]
+            print(f"{rec['episode']}: test F {100 * last['test']['f_score']:.1f} "
+                  f"AP {100 * last['test']['average_precision']:.1f} ({rec['seconds']:.0f} s)", flush=True)  # fmt: skip
+    print(summary(args.out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
