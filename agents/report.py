@@ -1,0 +1,109 @@
+"""Remake a comparison's table, summary and plots from its episode records alone: runs nothing.
+
+``python -m agents.report OUT`` reads every ``OUT/episodes/<agent>/<dataset>/seed<k>.json``
+that ``lcd compare`` wrote (any lcd version: a record needs only agent,
+dataset, seed and its test scores), summarises them (:func:`agents.compare.summarise`)
+and writes ``table.md``, ``summary.json``, ``episodes.json``, ``episodes.csv``
+and the plots next to them, or under ``--to``. Neither the env nor a
+generation-1 cache is needed, nor the flags the comparison ran with.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from agents.compare import summarise, write_outputs
+
+__all__ = ["main", "read_records", "report"]
+
+
+def _dataset_order(dataset: str) -> tuple[int, str]:
+    from lcd.experiments.datasets import ALL_DATASETS
+
+    return (ALL_DATASETS.index(dataset), "") if dataset in ALL_DATASETS else (len(ALL_DATASETS), dataset)
+
+
+def read_records(
+    out: Path, reference: str = "paper", agents: Sequence[str] | None = None
+) -> list[dict[str, Any]]:
+    """The episode records under ``out/episodes``: ``reference`` first, then by agent, dataset (paper order), seed.
+
+    ``agents`` keeps only those agents, in that order (a name without records is an error).
+    """
+    root = Path(out) / "episodes"
+    paths = sorted(root.glob("*/*/seed*.json"))
+    if not paths:
+        raise ValueError(
+            f"no episode records under {root} (expected episodes/<agent>/<dataset>/seed<k>.json)"
+        )
+    records = []
+    for path in paths:
+        try:
+            rec = json.loads(path.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable episode record ({exc})") from None
+        missing = [k for k in ("agent", "dataset", "seed", "test") if k not in rec]
+        if missing:
+            raise ValueError(f"{path}: not an episode record (no {', '.join(missing)})")
+        records.append(rec)
+    found = list(dict.fromkeys(r["agent"] for r in records))
+    if agents is not None:
+        unknown = [a for a in agents if a not in found]
+        if unknown:
+            raise ValueError(
+                f"no records of agent(s) {', '.join(unknown)} under {root}; found: {', '.join(found)}"
+            )
+        order = list(agents)
+    else:
+        order = ([reference] if reference in found else []) + sorted(a for a in found if a != reference)
+    rank = {a: i for i, a in enumerate(order)}
+    kept = [r for r in records if r["agent"] in rank]
+    return sorted(kept, key=lambda r: (rank[r["agent"]], _dataset_order(r["dataset"]), int(r["seed"])))
+
+
+def report(
+    out: Path,
+    to: Path | None = None,
+    reference: str = "paper",
+    score: str = "f_score",
+    agents: Sequence[str] | None = None,
+) -> dict[str, Path]:
+    """Summarise the records under ``out`` and write the outputs to ``to`` (default ``out``); their paths."""
+    records = read_records(out, reference, agents)
+    return write_outputs(records, summarise(records, reference=reference, score=score), Path(to or out))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m agents.report",
+        description="Remake table.md, summary.json, episodes.csv/json and the plots of an `lcd compare` "
+        "folder from its episode records (runs no episode).",
+    )
+    p.add_argument("out", type=Path, help="the comparison folder (holds episodes/)")
+    p.add_argument("--to", type=Path, default=None, help="write the outputs here instead of OUT")
+    p.add_argument("--reference", default="paper", help="the agent every other is paired against")
+    p.add_argument("--score", default="f_score", help="the test score tabulated and tested (a key of 'test')")
+    p.add_argument("--agents", default=None, help="comma-separated agents to keep, in table order")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    agents = [a.strip() for a in args.agents.split(",") if a.strip()] if args.agents else None
+    try:
+        files = report(args.out, args.to, args.reference, args.score, agents)
+    except ValueError as exc:
+        print(f"agents.report: error: {exc}", file=sys.stderr)
+        return 2
+    print(files["table"].read_text(), end="")
+    print(f"written under {files['table'].parent}: table.md, summary.json, episodes.csv, bars.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
