@@ -175,6 +175,8 @@ def test_compare_runs_persists_and_resumes(cache, tmp_path, monkeypatch):
     assert floor["provenance"]["env"]["lifelong"] == {**FAST, "retrain_seed": 1}
     assert paper["provenance"]["env"]["lifelong"] == FAST
     assert [s["admitted"] for s in floor["steps"]] == [s["admitted"] for s in paper["steps"]]
+    assert floor["initial"] == paper["initial"]  # generation 1 is shared; the retraining streams are not
+    assert floor["steps"][-1]["f_score"] != paper["steps"][-1]["f_score"] or floor["test"] != paper["test"]
 
     def nothing_to_run(plain, *args):
         assert not plain, plain
