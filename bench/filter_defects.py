@@ -1,6 +1,6 @@
 """Does the object prior filter tell defective generic priors from clean ones?
 
-    python bench/filter_defects.py                         # tiny filter, 3 fit seeds, both edge modes
+    python bench/filter_defects.py                         # tiny filter, 3 fit seeds, the three edge modes
     python bench/filter_defects.py --preset quick --seeds 5
 
 Positives are real objects of simulated drives: every ground-truth instance of
@@ -16,8 +16,9 @@ pixels, the instance mask). Negatives are random boxes of the same frames
   every prior carries exactly that defect), and with the default mix
   (``BankDefects(share=1)``).
 
-Printed per fit mode (``masked``: the box's background flattened before the
-Sobel filter, off in the paper): mean score, share kept at 0.5, and the AUC of
+Printed per edge-image mode (``MODES``: ``box``, the paper's crop as it is;
+``masked``, its background flattened; ``pasted``, the object pasted on a frame
+patch first): mean score, share kept at 0.5, and the AUC of
 clean against defective (the probability that a clean prior scores above a
 defective one, ties half; 0.5 = no separation, above 0.5 = the filter prefers
 clean), mean ± std over the fit seeds. The held-out real objects' AUC is real
@@ -89,28 +90,57 @@ def banks(n: int, size: int, seed: int) -> dict[str, list[ObjectPrior]]:
     return out
 
 
-def score_all(
-    args: argparse.Namespace, masked: bool, data: dict[str, list[ObjectPrior]], train, frames
-) -> dict:
+MODES = ("box", "masked", "pasted")
+"""How a prior becomes an edge image: ``box``, the paper's (the crop as it is);
+``masked``, the box's background flattened to the object's mean colour
+(``FilterConfig.masked``); ``pasted``, the object pasted with its mask on a
+random patch of a drive's frame first, as synthesis pastes it."""
+
+
+def pasted(
+    priors: list[ObjectPrior], frames: list[np.ndarray], rng: np.random.Generator
+) -> list[ObjectPrior]:
+    """Each prior's masked pixels on a random same-sized patch of a random frame."""
+    out = []
+    for p in priors:
+        h, w = p.mask.shape
+        frame = frames[int(rng.integers(len(frames)))]
+        if h > frame.shape[0] or w > frame.shape[1]:
+            raise ValueError(f"prior {h}x{w} larger than the frames {frame.shape[:2]}")
+        y, x = int(rng.integers(frame.shape[0] - h + 1)), int(rng.integers(frame.shape[1] - w + 1))
+        rgb = frame[y : y + h, x : x + w].copy()
+        rgb[p.mask] = p.rgb[p.mask]
+        out.append(dataclasses.replace(p, rgb=rgb))
+    return out
+
+
+def prepare(mode: str, sets: dict[str, list[ObjectPrior]], frames: list[np.ndarray]) -> dict:
+    """The sets as the mode's filter sees them (``pasted``: one stream per set)."""
+    if mode != "pasted":
+        return sets
+    return {name: pasted(priors, frames, child_rng(0, "pasted", name)) for name, priors in sets.items()}
+
+
+def score_all(args: argparse.Namespace, mode: str, data: dict, train: list[ObjectPrior], frames) -> dict:
     """Per fit seed, the scores of every set; returns {set: (seeds, n) array}."""
-    cfg = dataclasses.replace(filter_config(args.preset), masked=masked)
+    cfg = dataclasses.replace(filter_config(args.preset), masked=mode == "masked")
     scores: dict[str, list[np.ndarray]] = {k: [] for k in data}
     for seed in range(args.seeds):
         flt = PriorFilter(cfg)
-        flt.fit(train, backgrounds=frames, rng=child_rng(seed, "filter_defects", int(masked)))
+        flt.fit(train, backgrounds=frames, rng=child_rng(seed, "filter_defects", mode))
         for name, priors in data.items():
             scores[name].append(flt.score(priors))
     return {k: np.stack(v) for k, v in scores.items()}
 
 
-def control(args: argparse.Namespace, masked: bool, data: dict[str, list[ObjectPrior]]) -> dict:
+def control(args: argparse.Namespace, mode: str, data: dict[str, list[ObjectPrior]]) -> dict:
     """Scores of the odd-indexed priors of every generic set, after a fit on the even ones."""
-    cfg = dataclasses.replace(filter_config(args.preset), masked=masked)
+    cfg = dataclasses.replace(filter_config(args.preset), masked=mode == "masked")
     scores: dict[str, list[np.ndarray]] = {k: [] for k in data if k != "real (held out)"}
     for seed in range(args.seeds):
         flt = PriorFilter(cfg)
         flt.fit(data["clean"][0::2], negatives=data["default mix"][0::2],
-                rng=child_rng(seed, "filter_defects", "control", int(masked)))  # fmt: skip
+                rng=child_rng(seed, "filter_defects", "control", mode))  # fmt: skip
         for name in scores:
             scores[name].append(flt.score(data[name][1::2]))
     return {k: np.stack(v) for k, v in scores.items()}
@@ -137,6 +167,7 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--min-area", type=int, default=64, help="smallest real object kept (pixels)")
+    ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, help="edge-image modes")
     args = ap.parse_args()
     torch.set_num_threads(1)
     commit = subprocess.run(
@@ -148,12 +179,12 @@ def main() -> None:
     data = {"real (held out)": held, **banks(args.per_category, args.bank_size, seed=0)}
     print(f"commit {commit}, {time.strftime('%Y-%m-%d')}, filter preset {args.preset}, {args.seeds} fit seeds, "
           f"{len(train)} real positives + {len(frames)} background frames, 1 torch thread")  # fmt: skip
-    for masked in (False, True):
-        print(f"edge images masked={masked}:")
-        report(score_all(args, masked, data, train, frames))
-    for masked in (False, True):
-        print(f"supervised control (clean vs default mix, even indices; odd scored), masked={masked}:")
-        report(control(args, masked, data))
+    for mode in args.modes:
+        sets = prepare(mode, {"train": train, **data}, frames)
+        print(f"edge images of mode {mode!r}:")
+        report(score_all(args, mode, {k: v for k, v in sets.items() if k != "train"}, sets["train"], frames))
+        print(f"supervised control (clean vs default mix, even indices; odd scored), mode {mode!r}:")
+        report(control(args, mode, sets))
     print(f"total {time.perf_counter() - t0:.0f} s")
 
 
