@@ -261,7 +261,10 @@ def table_markdown(summary: dict[str, Any]) -> str:
 
 
 def write_outputs(records: Sequence[dict[str, Any]], summary: dict[str, Any], out: Path) -> dict[str, Path]:
-    """episodes.json, episodes.csv, summary.json, table.md, the bar plot and the F-over-generations plot."""
+    """episodes.json, episodes.csv, summary.json, table.md, the bar plot and the F-over-generations plot.
+
+    ``test_ap`` in the CSV is the test drive's pixel average precision, empty in records without it.
+    """
     out.mkdir(parents=True, exist_ok=True)
     files = {"episodes_json": out / "episodes.json", "episodes_csv": out / "episodes.csv",
              "summary": out / "summary.json", "table": out / "table.md", "bars": out / "bars.png",
@@ -270,12 +273,13 @@ def write_outputs(records: Sequence[dict[str, Any]], summary: dict[str, Any], ou
     with open(files["episodes_csv"], "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["agent", "dataset", "seed", "initial_val_f", "final_val_f", "return", "test_precision",
-                    "test_recall", "test_f", "admitted", "admitted_real_mean"])  # fmt: skip
+                    "test_recall", "test_f", "admitted", "admitted_real_mean", "test_ap"])  # fmt: skip
         for r in records:
             reals = [s["admitted_real"] for s in r["steps"] if s["admitted_real"] is not None]
             w.writerow([r["agent"], r["dataset"], r["seed"], r["initial"]["f_score"], r["steps"][-1]["f_score"],
                         r["return"], r["test"]["precision"], r["test"]["recall"], r["test"]["f_score"],
-                        sum(s["admitted"] for s in r["steps"]), np.mean(reals) if reals else ""])  # fmt: skip
+                        sum(s["admitted"] for s in r["steps"]), np.mean(reals) if reals else "",
+                        r["test"].get("average_precision", "")])  # fmt: skip
     _write_json(files["summary"], summary)
     files["table"].write_text(table_markdown(summary) + "\n")
     bar_plot(summary, files["bars"])
@@ -338,7 +342,8 @@ def bar_plot(summary: dict[str, Any], path: Path) -> Path:
             capsize=2,
         )
     ax.set_xticks(np.arange(len(datasets)), datasets)
-    ax.set_ylabel("test F-score (points)")
+    score = summary.get("score", "f_score")
+    ax.set_ylabel("test F-score (points)" if score == "f_score" else f"test {score} (points)")
     ax.legend(fontsize=7, ncol=min(len(agents), 6))
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()

@@ -26,6 +26,7 @@ def _record(agent: str, dataset: str, seed: int, old: bool = False) -> dict:
            "steps": [{"f_score": f - 1, "admitted": 3, "admitted_real": 0.5}], "return": f - 31,
            "test": {"precision": 50.0, "recall": 40.0, "f_score": f}}  # fmt: skip
     if not old:
+        rec["test"]["average_precision"] = f - 10.0
         rec.update(threads=1, provenance={"env": {"id": "LCD-v0", "rounds": 1}, "threads": 1})
     return rec
 
@@ -97,6 +98,15 @@ def test_report_remakes_the_outputs_from_records_alone(tmp_path, capsys):
     assert len((tmp_path / "episodes.csv").read_text().splitlines()) == 1 + 36
     files = report(tmp_path, to=tmp_path / "again")
     assert files["table"].read_text() == table  # the same records, the same table
+    csv_rows = (tmp_path / "episodes.csv").read_text().splitlines()
+    assert csv_rows[0].endswith(",test_ap") and csv_rows[1].startswith("paper,CR-1,0,")
+    assert float(csv_rows[1].split(",")[-1]) == pytest.approx(float(csv_rows[1].split(",")[8]) - 10.0)
+    ap = report(tmp_path, to=tmp_path / "ap", score="average_precision", agents=["paper", "anti-oracle"])
+    ap_table = ap["table"].read_text()
+    assert ap_table.startswith("Test score: `average_precision`") and "| anti-oracle | 6 | -3.63 |" in table
+    assert (
+        "| anti-oracle | 6 | -3.63 | [-4.09, -3.02] | 0.031 | 0.031 | 0/12 |" in ap_table
+    )  # AP = F - 10; one test
     kept = read_records(tmp_path, agents=["oracle", "paper"])
     assert list(dict.fromkeys(r["agent"] for r in kept)) == ["oracle", "paper"]
 
@@ -104,7 +114,7 @@ def test_report_remakes_the_outputs_from_records_alone(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [(["--agents", "paper,ppo"], "no records of agent\\(s\\) ppo under .*; found: paper$"),
-     (["--score", "ap"], "has no test score 'ap' \\(it has: f_score, precision, recall\\)")],
+     (["--score", "ap"], "has no test score 'ap' \\(it has: average_precision, f_score, precision, recall\\)")],
 )  # fmt: skip
 def test_report_names_what_is_wrong(tmp_path, capsys, argv, message):
     assert main([str(tmp_path / "nothing")]) == 2
