@@ -136,7 +136,7 @@ def score_all(args: argparse.Namespace, mode: str, data: dict, train: list[Objec
 def control(args: argparse.Namespace, mode: str, data: dict[str, list[ObjectPrior]]) -> dict:
     """Scores of the odd-indexed priors of every generic set, after a fit on the even ones."""
     cfg = dataclasses.replace(filter_config(args.preset), masked=mode == "masked")
-    scores: dict[str, list[np.ndarray]] = {k: [] for k in data if k != "real (held out)"}
+    scores: dict[str, list[np.ndarray]] = {k: [] for k in data if k not in ("real (held out)", "train")}
     for seed in range(args.seeds):
         flt = PriorFilter(cfg)
         flt.fit(data["clean"][0::2], negatives=data["default mix"][0::2],
