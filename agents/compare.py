@@ -170,7 +170,7 @@ def episode_scores(
 
 def _agent_row(
     values: dict[tuple[str, int], float], datasets: Sequence[str]
-) -> tuple[dict, dict[str, float]]:
+) -> tuple[dict[str, tuple[float, float, int]], dict[str, Any]]:
     """One agent's cells (mean, sample std, n over seeds per dataset) and its overall mean and spread."""
     cells = {}
     for d in datasets:
@@ -200,7 +200,7 @@ def summarise(
     scores = episode_scores(records, score)
     agents, datasets = list(scores), list(dict.fromkeys(r["dataset"] for r in records))
     cells: dict[str, dict[str, tuple[float, float, int]]] = {}
-    overall: dict[str, dict[str, float]] = {}
+    overall: dict[str, dict[str, Any]] = {}
     for a in agents:
         cells[a], overall[a] = _agent_row(scores[a], datasets)
     if reference in scores:
@@ -225,9 +225,10 @@ def _tests_markdown(summary: dict[str, Any]) -> list[str]:
     tests = [(a, overall[a]) for a in summary["agents"] if "clusters" in overall[a]]
     if not tests:
         return []
+    family = sum(not math.isnan(o["p_cluster"]) for _, o in tests)
     lines = ["", f"Paired against `{ref}` over clusters (room x seed; the two datasets of a room and seed "
              "averaged first): mean difference, paired bootstrap 95 % interval (BCa), two-sided sign-flip p "
-             f"(exact up to {EXACT_MAX} clusters) and Holm's adjusted p over the {len(tests)} agents; wins over "
+             f"(exact up to {EXACT_MAX} clusters) and Holm's adjusted p over the {family} agents; wins over "
              "(dataset, seed) pairs:", "",
              "| agent | clusters | mean difference | 95 % interval | p | p (Holm) | wins |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
