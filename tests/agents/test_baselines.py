@@ -124,6 +124,8 @@ def test_noisy_oracle_flips_a_share_of_the_valid_slots_reproducibly():
     odd.reset(0)
     counts = [int((odd.act(obs)[:-1] != oracle).sum()) for _ in range(400)]
     assert set(counts) == {2, 3} and np.mean(counts) == pytest.approx(2.6, abs=0.1)
+    none_valid = odd.act({"valid": np.zeros(24, np.float32)})
+    assert not none_valid[:-1].any() and none_valid[-1] == 1  # a drive without candidates admits nothing
 
 
 def test_noise_floor_runs_under_a_shifted_retraining_seed():
