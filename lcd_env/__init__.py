@@ -8,10 +8,13 @@ for tests)::
     import lcd_env  # noqa: F401  (registers the ids)
 
     env = gym.make("LCD-v0", workspace="living_room")
+
+Vector envs may fork their workers (Gymnasium's ``AsyncVectorEnv`` default on
+Linux, SB3's ``SubprocVecEnv(start_method="fork")``) after this process ran
+torch: ``lcd_env.forking`` makes that safe.
 """
 
-import os
-
+from lcd_env import forking
 from lcd_env.encoding import STATE_NAMES, decode_action, encode_features
 from lcd_env.env import (
     BUDGETS,
@@ -25,20 +28,7 @@ from lcd_env.registration import ENV_IDS, register_envs
 
 register_envs()
 
-
-def _mark_forked_child() -> None:
-    """After a fork: remember it if the parent had run the detector; the env warns on its first reset.
-
-    Warning at the fork itself would be a false alarm for the many children that
-    exec another program at once (Ray's and subprocess's helpers among them).
-    """
-    from lcd_env import env as _env
-
-    if _env.torch_ran_here:
-        _env.forked_after_torch = True
-
-
-os.register_at_fork(after_in_child=_mark_forked_child)
+forking.install()  # forked vector-env workers must not inherit torch's OpenMP pool (lcd_env.forking)
 
 __all__ = [
     "BUDGETS",

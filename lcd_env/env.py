@@ -7,7 +7,6 @@ import math
 import os
 import shutil
 import tempfile
-import warnings
 import weakref
 from pathlib import Path
 from typing import Any, SupportsFloat
@@ -40,26 +39,6 @@ FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "sy
 BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
 ENV_POLICY = "env"  # the policy name recorded with every entry the env admits
 DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
-torch_ran_here = False  # set once an env of this process has run the detector (see lcd_env's fork warning)
-forked_after_torch = False  # this process was forked from one where torch_ran_here (set by lcd_env)
-
-
-def warn_if_forked_after_torch() -> None:
-    """Warn (once) when this process is a fork of one that ran torch: a forked LCD env can hang."""
-    global forked_after_torch
-    if not forked_after_torch:
-        return
-    forked_after_torch = False
-    warnings.warn(
-        "lcd_env: this process was forked from one that ran torch; torch's CPU thread pool does not survive "
-        "fork and a forked LCD env can hang in its first torch call. Start vector-env workers with "
-        "'forkserver' or 'spawn' (gym.make_vec(..., vector_kwargs={'context': 'forkserver'}); "
-        "SubprocVecEnv's default).",
-        RuntimeWarning,
-        stacklevel=3,
-    )
-
-
 def default_cache_dir() -> str:
     """``$LCD_CACHE_DIR``, else ``~/.cache/lcd``: where generation-1 detectors are cached."""
     return os.environ.get("LCD_CACHE_DIR") or str(Path.home() / ".cache" / "lcd")
@@ -279,7 +258,6 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        warn_if_forked_after_torch()
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = sorted(set(options) - {"workspace", "test_group", "dataset_name"})
@@ -312,8 +290,6 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             evaluate_test=False,
         )  # fmt: skip
         self.gen1_cached = self._run.gen1_cached
-        global torch_ran_here
-        torch_ran_here = True
         self._rounds = [dataset.retrain.name, *(r.name for r in dataset.extra)][: self.rounds]
         self._step = 0
         self._done = False

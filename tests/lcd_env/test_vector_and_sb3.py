@@ -11,11 +11,8 @@ import pytest
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_make_vec_runs_episodes(tiny_kwargs, mode):
-    # async workers must not be forked from a process that ran torch (its OpenMP pool hangs after fork)
-    vector_kwargs = {"context": "forkserver"} if mode == "async" else {}
-    envs = gym.make_vec(
-        "lcd_env:LCD-Tiny-v0", num_envs=2, vectorization_mode=mode, vector_kwargs=vector_kwargs, **tiny_kwargs
-    )
+    # async: Gymnasium's default context (fork on Linux), after this process ran torch
+    envs = gym.make_vec("lcd_env:LCD-Tiny-v0", num_envs=2, vectorization_mode=mode, **tiny_kwargs)
     obs, infos = envs.reset(seed=[0, 1])
     assert obs["candidates"].shape[0] == 2 and list(infos["seed"]) == [0, 1]
     ended = np.zeros(2, int)
@@ -68,33 +65,3 @@ def test_ppo_and_maskable_ppo_learn_on_the_tiny_env(tiny_kwargs, algo, steps):
         padded = obs["valid"] == 0
         assert not np.any(action[:-1][padded])  # the mask keeps padded slots at 0
     env.close()
-
-
-def test_fork_warning_waits_for_an_env_in_the_child():
-    """A fork of a process that ran the detector is marked; only an LCD env reset in the child warns."""
-    import os
-    import warnings
-
-    import lcd_env.env as env_mod
-
-    saved = env_mod.torch_ran_here
-    env_mod.torch_ran_here = True
-    try:
-        read, write = os.pipe()
-        pid = os.fork()
-        if pid == 0:  # the child: no torch, only the flag and the warning
-            os.close(read)
-            marked = env_mod.forked_after_torch
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                env_mod.warn_if_forked_after_torch()
-                env_mod.warn_if_forked_after_torch()  # once
-            os.write(write, f"{marked} {len(caught)} {'forkserver' in str(caught[0].message)}".encode())
-            os._exit(0)
-        os.close(write)
-        os.waitpid(pid, 0)
-        assert os.read(read, 200).decode() == "True 1 True"
-        os.close(read)
-    finally:
-        env_mod.torch_ran_here = saved
-    assert not env_mod.forked_after_torch  # the parent is not marked
