@@ -1,4 +1,12 @@
-"""The ``lcd`` command line."""
+"""The ``lcd`` command line.
+
+Exit status: 0 done; 1 a runtime failure (a missing, unreadable or damaged
+file, a full disk, a refused model, a training that diverged); 2 a usage
+error (an unknown option, a bad flag value); 130 interrupted (Ctrl-C), after
+one line saying what was saved. An expected failure prints one line,
+``lcd COMMAND: error: ...`` naming the file or value and the problem, and no
+traceback.
+"""
 
 from __future__ import annotations
 
@@ -12,12 +20,41 @@ from typing import Any
 
 from lcd.sim.config import PRESETS, WORKSPACE_KINDS, check_workspace_kind
 
+EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
+
+
+class UsageError(Exception):
+    """A bad flag value: exit status 2."""
+
+
+def _flag(flag: str | None, parse: Any, *args: Any) -> Any:
+    """``parse(*args)``, its ``ValueError`` turned into a :class:`UsageError` naming ``flag`` (None: it names it)."""
+    try:
+        return parse(*args)
+    except ValueError as exc:
+        raise UsageError(f"{flag}: {exc}" if flag else str(exc)) from None
+
+
+def _check_agent(flag: str, spec: str) -> None:
+    """:class:`UsageError` unless ``spec`` names a saved model (an existing path) or a baseline with a valid parameter."""
+    if Path(spec).exists():
+        return
+    import gymnasium as gym
+
+    from agents.baselines import make_baseline
+
+    _flag(flag, make_baseline, spec, gym.Env())  # a stand-in env: the oracles only keep it
+
 
 def _cmd_sim(args: argparse.Namespace) -> int:
     from lcd.sim.export import export_workspace
     from lcd.sim.simulator import Workspace
 
-    kinds = list(WORKSPACE_KINDS) if args.workspace == "all" else [check_workspace_kind(args.workspace)]
+    kinds = (
+        list(WORKSPACE_KINDS)
+        if args.workspace == "all"
+        else [_flag("--workspace", check_workspace_kind, args.workspace)]
+    )
     out = Path(args.out)
     for kind in kinds:
         t0 = time.perf_counter()
@@ -43,9 +80,10 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 def _cmd_generic(args: argparse.Namespace) -> int:
     from lcd.experiments.datasets import parse_datasets
     from lcd.experiments.generic_vs_classical import run, table
+    from lcd.experiments.paper import parse_seeds
 
-    datasets = parse_datasets(args.datasets)
-    seeds = [int(s) for s in args.seeds.split(",")]
+    datasets = _flag("--datasets", parse_datasets, args.datasets)
+    seeds = _flag("--seeds", parse_seeds, args.seeds)
     rows = run(args.preset, seeds, datasets, cache_dir=args.cache, out_dir=args.out, progress=not args.quiet)
     print(table(rows))
     print(f"results: {Path(args.out) / 'results.csv'}")
@@ -59,13 +97,16 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     from lcd.lifelong import lifelong_config
 
     cfg = lifelong_config(args.preset)
+    datasets = _flag("--datasets", parse_datasets, args.datasets)
+    seeds = _flag("--seeds", parse_seeds, args.seeds)
+    methods = _flag("--methods", parse_methods, args.methods)
     out = run_paper(
         args.preset,
-        parse_datasets(args.datasets),
-        parse_seeds(args.seeds),
+        datasets,
+        seeds,
         args.out,
         cache_dir=args.cache,
-        methods=parse_methods(args.methods),
+        methods=methods,
         generations=args.generations,
         extra_groups=args.extra_groups,
         supervised=SupervisedConfig(mode=args.supervised, synthetic_pairs=cfg.synthetic_pairs),
@@ -96,6 +137,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from agents.episode import episode_table, run_episode
 
     env_id = "LCD-Tiny-v0" if args.preset == "tiny" else "LCD-v0"
+    if args.workspace != "random":
+        _flag("--workspace", check_workspace_kind, args.workspace)
+    _check_agent("--agent", args.agent)
     kwargs = {"workspace": args.workspace, "preset": args.preset, "cache_dir": args.cache}
     if args.test_group != "random":
         kwargs["test_group"] = int(args.test_group)
@@ -132,13 +176,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _json_object(text: str, flag: str) -> dict[str, Any]:
-    """``text`` parsed as a JSON object, or a ValueError naming ``flag``."""
+    """``text`` parsed as a JSON object, or a :class:`UsageError` naming ``flag``."""
     try:
         value = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{flag} must be a JSON object, got {text!r} ({exc})") from None
+        raise UsageError(f"{flag} must be a JSON object, got {text!r} ({exc})") from None
     if not isinstance(value, dict):
-        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
+        raise UsageError(f"{flag} must be a JSON object, got {text!r}")
     return value
 
 
@@ -151,9 +195,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
     if not agents:
-        raise ValueError("--agents needs at least one agent")
-    datasets = [f"{WORKSPACE_CODES[k]}-{g}" for k, g in parse_datasets(args.datasets)]
-    seeds = parse_seeds(args.seeds)
+        raise UsageError("--agents needs at least one agent")
+    for name in agents:
+        _check_agent("--agents", name)
+    datasets = [f"{WORKSPACE_CODES[k]}-{g}" for k, g in _flag("--datasets", parse_datasets, args.datasets)]
+    seeds = _flag("--seeds", parse_seeds, args.seeds)
     specs = [EpisodeSpec(a, d, s) for d in datasets for s in seeds for a in agents]
     env_kwargs = {"id": "LCD-Tiny-v0" if args.preset == "tiny" else "LCD-v0", "cache_dir": args.cache,
                   "rounds": args.rounds}  # fmt: skip
@@ -162,8 +208,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if args.lifelong is not None:
         env_kwargs["lifelong"] = _json_object(args.lifelong, "--lifelong")
     out = Path(args.out)
-    backend = Backend(args.backend, workers=args.workers, threads=args.episode_threads,
-                      address=args.address)  # fmt: skip
+    backend = _flag("--backend", Backend, args.backend, args.workers, args.episode_threads, args.address)
     records = run_specs(specs, out, env_kwargs, progress=not args.quiet, backend=backend)
     summary = summarise(records, reference="paper")
     files = write_outputs(records, summary, out)
@@ -188,9 +233,9 @@ class _TrainParser(argparse.ArgumentParser):
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from agents.training import train_from_args
+    from agents.training import args_from_namespace, train
 
-    result = train_from_args(args)
+    result = train(_flag(None, args_from_namespace, args))
     episodes = f"; {len(result.episode_returns)} training episodes" if result.episode_returns else ""
     print(f"model: {result.model}; sidecar: {result.sidecar}{episodes}")
     return 0
@@ -330,19 +375,50 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def _saved(args: argparse.Namespace) -> str:
+    """What an interrupted command leaves, for its last line."""
+    out = getattr(args, "out", None)
+    cache = getattr(args, "cache", None)
+    if args.command == "compare":
+        return f"the episodes finished so far are saved in {Path(out) / 'episodes'}; the same command resumes from them"
+    if args.command == "paper":
+        return f"the runs finished so far are kept in {out}; the same command resumes from them"
+    if args.command == "train":
+        where = Path(out or f"runs/agents/{args.agent}") / "checkpoints"
+        return f"the checkpoints written so far are in {where}; no model was saved"
+    if args.command == "sim":
+        return f"{out} is incomplete: rerun with --overwrite"
+    if args.command == "kb":
+        return "nothing was changed"
+    return f"generation-1 detectors trained so far are cached in {cache}"
+
+
+def _one_line(exc: BaseException) -> str:
+    """``exc`` as one line: an ``OSError`` as 'FILE: problem', any other error's message with its whitespace folded."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        text = f"{where}{exc.strerror}" + (f" (to {exc.filename2})" if exc.filename2 is not None else "")
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
+
+
+def _usage(text: str) -> int:
+    print(f"lcd: error: {text}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _global_flags(args: argparse.Namespace) -> int:
+    """Apply --threads, --gen1-threads, --device, --quiet; 0, or the usage error's exit status."""
     if args.threads is not None:
         if args.threads < 1:
-            print(f"lcd: error: --threads must be >= 1, got {args.threads}", file=sys.stderr)
-            return 2
+            return _usage(f"--threads must be >= 1, got {args.threads}")
         import torch
 
         torch.set_num_threads(args.threads)
     if args.gen1_threads is not None:
         if args.gen1_threads < 1:
-            print(f"lcd: error: --gen1-threads must be >= 1, got {args.gen1_threads}", file=sys.stderr)
-            return 2
+            return _usage(f"--gen1-threads must be >= 1, got {args.gen1_threads}")
         os.environ["LCD_GEN1_THREADS"] = str(args.gen1_threads)  # read by lcd.generic, inherited by workers
     if args.device is not None:
         from lcd.device import DEVICE_ENV, get_device
@@ -351,15 +427,29 @@ def main(argv: list[str] | None = None) -> int:
         try:
             get_device()
         except ValueError as exc:
-            print(f"lcd: error: --device: {exc}", file=sys.stderr)
-            return 2
+            return _usage(f"--device: {exc}")
     if getattr(args, "quiet", False):
         os.environ["LCD_PROGRESS"] = "0"  # generation-1 progress lines, here and in workers
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``lcd`` with ``argv``; the exit status (module docstring). Argparse's own usage errors exit 2."""
+    args = build_parser().parse_args(argv)
+    rc = _global_flags(args)
+    if rc:
+        return rc
     try:
         return int(args.func(args))
-    except (ValueError, FileExistsError, RuntimeError) as exc:
-        print(f"lcd {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except UsageError as exc:
+        print(f"lcd {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except (ValueError, RuntimeError, OSError, ArithmeticError) as exc:  # bad files, full disks, divergence
+        print(f"lcd {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print(f"lcd {args.command}: interrupted; {_saved(args)}", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -7,6 +7,10 @@ trained on (``train_seeds``: the env's ``seed_pool``) and evaluated on,
 timesteps and library versions. :func:`load_agent` turns a path (the folder,
 the model file or the sidecar) into an :class:`~agents.baselines.Agent`;
 :func:`check_held_out` is how a comparison refuses a model's training seeds.
+
+The held-out rule: on an LCD env a model is evaluated only when its sidecar
+names the LCD id and the episode seeds it trained on, and never on those
+seeds (a model trained on the toy env is refused there, since it names none).
 """
 
 from __future__ import annotations
@@ -53,7 +57,10 @@ def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
     meta = {"format": SIDECAR_FORMAT, **record, "versions": versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     path = out / "model.json"
-    path.write_text(json.dumps(meta, indent=1))
+    try:
+        path.write_text(json.dumps(meta, indent=1))
+    except OSError as exc:  # a failed write names no file: name it
+        raise OSError(exc.errno, exc.strerror, str(path)) from exc
     return path
 
 
@@ -63,11 +70,18 @@ def read_sidecar(path: str | Path) -> tuple[dict[str, Any], Path]:
     side = p / "model.json" if p.is_dir() else p.with_suffix(".json")
     if not side.is_file():
         raise ValueError(f"{path}: no sidecar {side} (a learned agent is saved by `lcd train`)")
-    meta = json.loads(side.read_text())
+    try:
+        meta = json.loads(side.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{side}: unreadable sidecar ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{side}: not an lcd agent sidecar (a JSON {type(meta).__name__}, not an object)")
     if meta.get("format") != SIDECAR_FORMAT or meta.get("agent") not in LEARNED:
         raise ValueError(
             f"{side}: not an lcd agent sidecar (format {meta.get('format')!r}, agent {meta.get('agent')!r})"
         )
+    if not isinstance(meta.get("model_file"), str):
+        raise ValueError(f"{side}: model_file must name the model file, got {meta.get('model_file')!r}")
     model = side.parent / meta["model_file"]
     if not model.is_file():
         raise ValueError(f"{side}: its model file {model} is missing")
@@ -93,19 +107,23 @@ def fold_models(path: str | Path) -> list[Path] | None:
     return folds
 
 
-def model_for_seed(path: str | Path, seed: int) -> Path:
+def model_for_seed(path: str | Path, seed: int, env_id: str | None = None) -> Path:
     """The model to evaluate at episode seed ``seed``: ``path`` itself, or the one fold of a set that held it out.
 
-    ``ValueError`` when ``path`` is a single model trained on ``seed``, or a set
-    in which no fold, or more than one, was trained without it.
+    ``ValueError`` when ``path`` is a single model that may not be evaluated
+    there (:func:`check_held_out`, with ``env_id`` the env's id, None for an LCD
+    env of unknown id), or a set in which no fold, or more than one, may.
     """
     folds = fold_models(path)
     if folds is None:
-        check_held_out(read_sidecar(path)[0], seed)
+        check_held_out(read_sidecar(path)[0], seed, env_id, path)
         return Path(path)
-    free = [f for f in folds if seed not in (read_sidecar(f)[0].get("train_seeds") or [])]
+    metas = {f: read_sidecar(f)[0] for f in folds}
+    for f, meta in metas.items():
+        check_trained_for(meta, env_id, f / "model.json")
+    free = [f for f in folds if seed not in (metas[f].get("train_seeds") or [])]
     if len(free) != 1:
-        trained = {f.name: read_sidecar(f)[0].get("train_seeds") for f in folds}
+        trained = {f.name: metas[f].get("train_seeds") for f in folds}
         what = "no fold" if not free else f"{len(free)} folds ({', '.join(f.name for f in free)})"
         raise ValueError(
             f"{path}: {what} held out episode seed {seed}; a set needs exactly one (train seeds: {trained})"
@@ -113,13 +131,65 @@ def model_for_seed(path: str | Path, seed: int) -> Path:
     return free[0]
 
 
-def check_held_out(meta: dict[str, Any], seed: int) -> None:
-    """``ValueError`` when ``seed`` is one of the episode seeds the model trained on (any workspace)."""
+def check_trained_for(meta: dict[str, Any], env_id: str | None, where: str | Path | None = None) -> None:
+    """``ValueError`` unless the sidecar ``meta`` can show what it trained on, for evaluation on ``env_id``.
+
+    On the toy (``env_id`` :data:`TOY_ID`) anything goes. On an LCD env (any
+    other id; None: an LCD env of unknown id) the sidecar must name the LCD id
+    it trained on and its training episode seeds: without them no episode can
+    be shown held out. A toy-trained model names neither.
+    """
+    if env_id == TOY_ID:
+        return
+    from lcd_env.registration import ENV_IDS
+
+    on = env_id or "an LCD env"
+    name = f"{where}: agent {meta.get('agent')}" if where else f"agent {meta.get('agent')}"
+    trained_on, seeds = meta.get("env_id"), meta.get("train_seeds")
+    if trained_on == TOY_ID:
+        raise ValueError(
+            f"{name} was trained on the toy env (`lcd train --env toy`), whose episodes are not LCD rooms: "
+            f"it cannot be evaluated on {on}, where no episode can be shown held out from its training; "
+            "train it with `lcd train --env lcd`"
+        )
+    if trained_on not in ENV_IDS:
+        raise ValueError(
+            f"{name}: its sidecar names env id {trained_on!r}, not one of {', '.join(ENV_IDS)}; "
+            f"a model is evaluated on {on} only when it names the LCD id it trained on"
+        )
+    if not isinstance(seeds, list) or not seeds or not all(type(s) is int for s in seeds):
+        raise ValueError(
+            f"{name}: its sidecar names no training episode seeds (train_seeds {seeds!r}, want a list of ints); "
+            f"without them it cannot be evaluated on {on} (no episode can be shown held out)"
+        )
+
+
+def check_held_out(
+    meta: dict[str, Any], seed: int, env_id: str | None = None, where: str | Path | None = None
+) -> None:
+    """``ValueError`` unless the model may be evaluated at episode seed ``seed`` of ``env_id``.
+
+    It must name what it trained on (:func:`check_trained_for`) and ``seed``
+    must not be one of its training seeds (any workspace: the seed decides the room).
+    """
+    check_trained_for(meta, env_id, where)
     seeds = meta.get("train_seeds")
     if seeds is not None and seed in seeds:
         raise ValueError(
             f"agent {meta['agent']} trained on episode seeds {seeds}; evaluate it on other seeds, not {seed}"
         )
+
+
+def env_id_of(env: gym.Env[Any, Any] | None) -> str | None:
+    """:data:`TOY_ID` for the toy env, the registered id of an env made by ``gym.make``, else None."""
+    if env is None:
+        return None
+    from agents.toy import ToyAdmissionEnv
+
+    if isinstance(env.unwrapped, ToyAdmissionEnv):
+        return TOY_ID
+    spec = env.spec or env.unwrapped.spec
+    return spec.id if spec is not None else None
 
 
 class LearnedAgent:
@@ -159,8 +229,14 @@ def _check_spaces(meta: dict[str, Any], env: gym.Env[Any, Any] | None) -> None:
 
 
 def load_learned(path: str | Path, env: gym.Env[Any, Any] | None = None) -> LearnedAgent:
-    """The agent saved at ``path`` (its folder, model file or sidecar)."""
+    """The agent saved at ``path`` (its folder, model file or sidecar).
+
+    With an LCD ``env``, a sidecar that does not name the LCD id and episode
+    seeds it trained on is refused (:func:`check_trained_for`).
+    """
     meta, model_file = read_sidecar(path)
+    if env is not None:
+        check_trained_for(meta, env_id_of(env), Path(path))
     _check_spaces(meta, env)
     algo, policy = LEARNED[meta["agent"]]
     if policy == "scorer":
@@ -192,7 +268,7 @@ def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: in
         if folds is not None:
             raise ValueError(f"{path_or_name} is a set of folds: pass the episode seed to pick its fold")
         return load_learned(path_or_name, env)
-    agent = load_learned(model_for_seed(path_or_name, seed), env)
+    agent = load_learned(model_for_seed(path_or_name, seed, env_id_of(env) if env is not None else None), env)
     if folds is not None:
         agent.name = str(path_or_name)
     return agent

@@ -243,15 +243,25 @@ def _trainer(agent: str) -> Any:
     return train_ppo
 
 
+_SCALARS: dict[str, type] = {"int": int, "float": float, "str": str}
+
+
 def _parse(kind: str, text: str) -> Any:
-    if kind.startswith("tuple"):
+    """The value of a flag for a field annotated ``kind`` (a string: ``from __future__ import annotations``).
+
+    ``X | None`` parses as ``X`` (a flag that is given is not None); ``ValueError`` for a type with no parser.
+    """
+    base = kind.removesuffix(" | None").removeprefix("None | ")
+    if base.startswith("tuple"):
         return tuple(int(x) for x in text.split(",") if x.strip())
-    if kind.startswith("dict"):
+    if base.startswith("dict"):
         value = json.loads(text)
         if not isinstance(value, dict):
             raise ValueError(f"expected a JSON object, got {text!r}")
         return value
-    return {"int": int, "int | None": int, "float": float, "str": str}[kind](text)
+    if base not in _SCALARS:
+        raise ValueError(f"no parser for a field of type {kind!r}")
+    return _SCALARS[base](text)
 
 
 def _trainer_classes() -> tuple[type, ...]:
@@ -260,9 +270,9 @@ def _trainer_classes() -> tuple[type, ...]:
     return train_ppo.Args, train_reinforce.Args, train_imitation.Args
 
 
-def _train_fields() -> dict[str, dataclasses.Field[Any]]:
+def _train_fields(classes: tuple[type, ...] | None = None) -> dict[str, dataclasses.Field[Any]]:
     out: dict[str, dataclasses.Field[Any]] = {}
-    for cls in _trainer_classes():
+    for cls in classes or _trainer_classes():
         for f in dataclasses.fields(cls):
             out.setdefault(f.name, f)
     return out
@@ -272,10 +282,11 @@ def field_docs(cls: type) -> dict[str, str]:
     """The docstrings under a dataclass's fields (cleanrl's convention), read from its source and its bases'."""
     import ast
     import inspect
+    import textwrap
 
     docs: dict[str, str] = {}
     for klass in reversed(cls.__mro__[:-1]):
-        body = ast.parse(inspect.getsource(klass)).body[0].body  # type: ignore[attr-defined]
+        body = ast.parse(textwrap.dedent(inspect.getsource(klass))).body[0].body  # type: ignore[attr-defined]
         for node, after in zip(body, body[1:]):
             if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
                 if isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
@@ -283,20 +294,21 @@ def field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-def add_train_arguments(parser: Any) -> None:
-    """One flag per field of ``train_ppo.Args`` and ``train_reinforce.Args`` (``--n-steps``, ``--no-tensorboard``)."""
+def add_train_arguments(parser: Any, classes: tuple[type, ...] | None = None) -> None:
+    """One flag per field of the trainers' ``Args`` (``--n-steps``, ``--no-tensorboard``), or of ``classes``."""
     import argparse
 
+    classes = classes or _trainer_classes()
     docs: dict[str, str] = {}
-    for cls in _trainer_classes():
+    for cls in classes:
         docs = {**field_docs(cls), **docs}
     defaults: dict[str, set[str]] = {}
-    for cls in _trainer_classes():
+    for cls in classes:
         for f in dataclasses.fields(cls):
             if f.default is not dataclasses.MISSING and f.default is not None:
                 value = ",".join(map(str, f.default)) if isinstance(f.default, tuple) else str(f.default)
                 defaults.setdefault(f.name, set()).add(value)
-    for name, f in _train_fields().items():
+    for name, f in _train_fields(classes).items():
         flag = "--" + name.replace("_", "-")
         kind = str(f.type)
         values = defaults.get(name, set())
@@ -308,17 +320,18 @@ def add_train_arguments(parser: Any) -> None:
             else ""
         )
         text = docs.get(name, "") + ("" if name == "agent" else shown)
-        if kind == "bool":
+        base = kind.removesuffix(" | None").removeprefix("None | ")
+        if base == "bool":
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
-            metavar = {"tuple[int, ...]": "INTS", "dict[str, Any]": "JSON", "int | None": "INT"}.get(
-                kind, kind.upper()
+            metavar = (
+                "INTS" if base.startswith("tuple") else "JSON" if base.startswith("dict") else base.upper()
             )
             parser.add_argument(flag, default=None, required=name == "agent", metavar=metavar, help=text)
 
 
-def train_from_args(ns: Any) -> Any:
-    """Build the agent's ``Args`` from the flags that were given and train; returns its ``TrainResult``."""
+def args_from_namespace(ns: Any) -> Any:
+    """The agent's ``Args`` from the flags that were given; ``ValueError`` naming the flag for a bad value."""
     module = _trainer(ns.agent)
     fields = {f.name: f for f in dataclasses.fields(module.Args)}
     given = {name: getattr(ns, name) for name in _train_fields() if getattr(ns, name, None) is not None}
@@ -326,7 +339,22 @@ def train_from_args(ns: Any) -> Any:
     if foreign:
         flags = ", ".join("--" + n.replace("_", "-") for n in foreign)
         raise ValueError(f"{flags}: not an option of agent {ns.agent}")
-    kwargs = {n: v if isinstance(v, bool) else _parse(str(fields[n].type), v) for n, v in given.items()}
+    kwargs: dict[str, Any] = {}
+    for name, value in given.items():
+        try:
+            kwargs[name] = value if isinstance(value, bool) else _parse(str(fields[name].type), value)
+        except ValueError as exc:
+            raise ValueError(f"--{name.replace('_', '-')} {value}: {exc}") from None
     if "out" not in kwargs:
         kwargs["out"] = f"runs/agents/{ns.agent}"
-    return module.train(module.Args(**kwargs))
+    return module.Args(**kwargs)
+
+
+def train(args: Any) -> Any:
+    """Train with ``args`` (an ``Args`` of the agent's trainer); returns its ``TrainResult``."""
+    return _trainer(args.agent).train(args)
+
+
+def train_from_args(ns: Any) -> Any:
+    """Build the agent's ``Args`` from the flags that were given and train; returns its ``TrainResult``."""
+    return train(args_from_namespace(ns))

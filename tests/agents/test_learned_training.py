@@ -131,11 +131,22 @@ def test_load_agent_falls_back_to_baselines_and_refuses_non_models(tmp_path):
 
 
 def test_check_held_out():
-    meta = {"agent": "ppo-set", "train_seeds": [0, 1]}
+    meta = {"agent": "ppo-set", "env_id": "LCD-Tiny-v0", "train_seeds": [0, 1]}
     check_held_out(meta, 2)
+    check_held_out(meta, 2, "LCD-v0")  # the seed decides the room, whatever the LCD id
     with pytest.raises(ValueError, match="trained on episode seeds"):
         check_held_out(meta, 1)
-    check_held_out({"agent": "ppo-set", "train_seeds": None}, 1)  # the toy: no rooms to hold out
+    toy = {"agent": "ppo-set", "env_id": "toy", "train_seeds": None}
+    check_held_out(toy, 1, "toy")  # on the toy: no rooms to hold out
+    with pytest.raises(ValueError, match="trained on the toy env .* cannot be evaluated on LCD-Tiny-v0"):
+        check_held_out(toy, 1, "LCD-Tiny-v0")
+    for loophole, match in [({"train_seeds": None}, "names no training episode seeds"),
+                            ({"train_seeds": []}, "names no training episode seeds"),
+                            ({"train_seeds": ["0"]}, "names no training episode seeds"),
+                            ({"env_id": None}, "names env id None, not one of LCD-v0"),
+                            ({"env_id": "CartPole-v1"}, "names env id 'CartPole-v1'")]:  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            check_held_out({**meta, **loophole}, 7)  # no seed of it held out: refused all the same
 
 
 def test_args_refuse_overlapping_seeds_and_unknown_agents():
@@ -204,8 +215,11 @@ def test_toy_repeat_replays_the_last_episode_and_keeps_the_draws():
     np.testing.assert_array_equal(nxt["candidates"], want["candidates"])
 
 
-def _fold_set(root, train_seeds: list[list[int]]):
-    """A cross-fitted set under ``root``: one small toy model per fold, its sidecar given ``train_seeds``."""
+def _fold_set(root, train_seeds: list[list[int]], env_id: str = "toy"):
+    """A cross-fitted set under ``root``: one small toy model per fold, its sidecar given ``train_seeds``.
+
+    ``env_id`` is the id its sidecars name (an LCD id: as if trained there, for the refusals of compare).
+    """
     import shutil
 
     base = root / "base"
@@ -215,7 +229,7 @@ def _fold_set(root, train_seeds: list[list[int]]):
         shutil.copytree(base, folds / f"fold{i}")
         side = folds / f"fold{i}" / "model.json"
         meta = json.loads(side.read_text())
-        side.write_text(json.dumps({**meta, "train_seeds": seeds}))
+        side.write_text(json.dumps({**meta, "train_seeds": seeds, "env_id": env_id}))
     return folds
 
 
@@ -226,11 +240,13 @@ def test_a_set_of_folds_evaluates_each_seed_with_the_fold_that_held_it_out(tmp_p
     assert [p.name for p in fold_models(folds)] == ["fold0", "fold1", "fold2"]
     assert fold_models(folds / "fold0") is None  # a single model
     for seed in (0, 1, 2):
-        assert model_for_seed(folds, seed) == folds / f"fold{seed}"
+        assert model_for_seed(folds, seed, "toy") == folds / f"fold{seed}"
     with pytest.raises(ValueError, match="3 folds .* held out episode seed 7"):
-        model_for_seed(folds, 7)  # every fold qualifies: ambiguous
+        model_for_seed(folds, 7, "toy")  # every fold qualifies: ambiguous
     with pytest.raises(ValueError, match="trained on episode seeds"):
-        model_for_seed(folds / "fold0", 1)
+        model_for_seed(folds / "fold0", 1, "toy")
+    with pytest.raises(ValueError, match="fold0/model.json: agent reinforce was trained on the toy env"):
+        model_for_seed(folds, 0)  # on an LCD env: toy folds name no LCD rooms
     env = ToyAdmissionEnv(max_candidates=K)
     agent = load_agent(str(folds), env, seed=1)
     assert isinstance(agent, LearnedAgent) and agent.name == str(folds) and agent.train_seeds == [0, 2]
@@ -244,7 +260,7 @@ def test_a_set_of_folds_evaluates_each_seed_with_the_fold_that_held_it_out(tmp_p
 def test_a_set_where_no_fold_held_a_seed_out_is_refused_before_any_episode(tmp_path):
     from agents.compare import EpisodeSpec, run_specs
 
-    folds = _fold_set(tmp_path, [[0, 1], [0, 2]])
+    folds = _fold_set(tmp_path, [[0, 1], [0, 2]], env_id="LCD-Tiny-v0")
     with pytest.raises(ValueError, match="no fold held out episode seed 0"):
         run_specs([EpisodeSpec(str(folds), "LR-1", 0)], tmp_path / "out", {"id": "LCD-Tiny-v0"}, progress=False)
     assert not (tmp_path / "out").exists()
