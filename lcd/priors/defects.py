@@ -35,7 +35,7 @@ from lcd.priors.studio import StudioConfig
 from lcd.priors.types import ObjectPrior
 from lcd.seeding import child_rng
 
-__all__ = ["DEFECT_KINDS", "BankDefects", "apply_defects", "defect_prior"]
+__all__ = ["DEFECT_KINDS", "BankDefects", "apply_defects", "check_kind", "defect_prior"]
 
 DEFECT_KINDS: tuple[str, ...] = ("occluded", "truncated", "coarse_polygon", "background_bleed", "wrong_scale")
 """The defects, in the order they are applied: the scene first (occlusion, the frame

@@ -50,7 +50,7 @@ def test_same_seed_same_bytes_other_seed_differs() -> None:
     assert not _same(a, apply_defects(PRIORS, cfg, seed=4))
 
 
-@pytest.mark.parametrize("share", [0.0, 0.25, 0.5, 0.7, 1.0])
+@pytest.mark.parametrize("share", [0.0, 0.25, 0.3, 0.5, 0.7, 1.0])
 def test_exactly_round_share_times_n_defective(share: float) -> None:
     out = apply_defects(PRIORS, BankDefects(share=share), seed=0)
     assert len(_defective(out)) == round(share * len(PRIORS))
@@ -233,3 +233,34 @@ def test_unknown_names_and_wrong_types_are_refused() -> None:
         apply_defects(PRIORS, {"share": 0.5}, seed=0)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="defects must be a BankDefects or None"):
         generic_bank(1, 0, size=48, defects={"share": 0.5})  # type: ignore[arg-type]
+
+
+def _odd_priors() -> list[ObjectPrior]:
+    """Single pixels, lines, full crops and sparse speckle, from 1x1 to 7x40 pixels."""
+    rng = np.random.default_rng(0)
+    out = []
+    for h, w in [(1, 1), (1, 5), (5, 1), (2, 2), (3, 7), (10, 10), (7, 40)]:
+        for kind in ("full", "one", "line", "speckle"):
+            m = np.zeros((h, w), bool)
+            if kind == "full":
+                m[:] = True
+            elif kind == "one":
+                m[rng.integers(h), rng.integers(w)] = True
+            elif kind == "line":
+                m[h // 2, :] = True
+            else:
+                m = rng.random((h, w)) < 0.3
+                m[0, 0] = True
+            out.append(ObjectPrior(rng.integers(0, 255, (h, w, 3), dtype=np.uint8), m, "cup", "generic"))
+    return out
+
+
+@pytest.mark.parametrize("kind", [*DEFECT_KINDS, "all"])
+def test_degenerate_masks_still_give_valid_priors(kind: str) -> None:
+    cfg = (
+        BankDefects(share=1.0, **{k: 1.0 for k in DEFECT_KINDS}) if kind == "all" else BankDefects.only(kind)
+    )
+    odd = _odd_priors()
+    for seed in range(3):
+        out = apply_defects(odd, cfg, seed)  # ObjectPrior refuses empty masks and bad shapes
+        assert all(p.meta["defects"] for p in out) and len(out) == len(odd)
