@@ -34,11 +34,15 @@ log = logging.getLogger(__name__)
 
 MAX_ROUNDS = 100  # the most drives one episode may learn from (max_episode_steps of the registered ids)
 REWARD_MODES = ("delta", "final")
+REWARD_SCORES = ("f", "ap")  # validation F at the fixed threshold, or pixel average precision
+SCHEDULES = ("retrain", "1", "2", "mixed", "alternate")  # object groups of the drives after the first
 FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "synthetic_pairs": 64}
 """A retraining budget for agents that need many steps (its test F: docs/results/agents.md)."""
 BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
 ENV_POLICY = "env"  # the policy name recorded with every entry the env admits
 DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
+
+
 def default_cache_dir() -> str:
     """``$LCD_CACHE_DIR``, else ``~/.cache/lcd``: where generation-1 detectors are cached."""
     return os.environ.get("LCD_CACHE_DIR") or str(Path.home() / ".cache" / "lcd")
@@ -149,10 +153,26 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     - ``lifelong``: overrides of ``lcd.lifelong.LifelongConfig`` fields (a dict
       of primitives), applied over the budget's.
     - ``render_mode``: ``"rgb_array"`` or None.
+    - ``reward_score``: ``"f"`` (default: validation F at the fixed threshold)
+      or ``"ap"`` (validation pixel average precision, threshold-free); the
+      ``state``'s last-validation entry holds the same score.
+    - ``schedule``: object groups of the drives after the first: ``"retrain"``
+      (default: the retraining group again, so the test group stays unseen),
+      ``"1"``, ``"2"``, ``"mixed"`` or ``"alternate"``.
+    - ``seen_test``: also test on a held-out placement of the learnt group at
+      the episode's end (``info["test_seen_f_score"]`` ...): forgetting shows there.
 
     ## Version History
 
-    - v0: initial version.
+    - v0: initial version (the paper's protocol: one drive per episode by
+      default in ``lcd paper``; a rejected candidate is ignored).
+    - v1: the lifelong protocol (``LCD-v1``, ``LCD-Tiny-v1``): five drives
+      per episode, a rejected candidate learnt as not-change in its frame,
+      retraining batches balanced between the knowledge base's own frames and
+      synthetic pairs with common random numbers across policies, a generic
+      bank with COCO-like cut-out defects, a seen-group test drive; every
+      score also as pixel average precision (``lcd_env.registration.ENV_IDS``
+      holds the settings; docs/benchmark.md the measurements behind them).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
@@ -173,9 +193,19 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         seed_pool: list[int] | None = None,
         render_mode: str | None = None,
         budget: str = "preset",
+        reward_score: str = "f",
+        schedule: str = "retrain",
+        seen_test: bool = False,
     ) -> None:
         if budget not in BUDGETS:
             raise ValueError(f"unknown budget {budget!r}; valid: {', '.join(BUDGETS)}")
+        if reward_score not in REWARD_SCORES:
+            raise ValueError(f"unknown reward_score {reward_score!r}; valid: {', '.join(REWARD_SCORES)}")
+        if schedule not in SCHEDULES:
+            raise ValueError(f"unknown schedule {schedule!r}; valid: {', '.join(SCHEDULES)}")
+        if not isinstance(seen_test, bool):
+            raise ValueError(f"seen_test must be a bool, got {seen_test!r}")
+        self.reward_score, self.schedule, self.seen_test = reward_score, schedule, seen_test
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
         self.workspace = self._check_workspace(workspace)
@@ -294,7 +324,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._step = 0
         self._done = False
         first = self._run.results[-1]
-        self._first_f = self._last_f = first.validation.f_score
+        self._first_f = self._last_f = self._reward_score(first.validation)
         self._observe()
         info = self._base_info()
         info.update(_scores_info(first.validation))
@@ -320,7 +350,8 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                     )
             else:
                 with Workspace(kind, seed=seed, preset=self.preset) as ws:
-                    ds = ws.dataset(group, extra_rounds=self.rounds - 1)
+                    ds = ws.dataset(group, extra_rounds=self.rounds - 1, extra_groups=self.schedule,
+                                    seen_test=self.seen_test)  # fmt: skip
             self._dataset, self._dataset_key = ds, key
         assert self._dataset is not None
         return self._dataset
@@ -354,7 +385,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         admit = np.zeros(len(self._obs), bool)
         admit[self._slots] = bits[: len(self._slots)]
         result = self._run.apply(self._obs, Admission(admit, bool(bits[-1]), ENV_POLICY))
-        f = result.validation.f_score
+        f = self._reward_score(result.validation)
         self._step += 1
         terminated = self._step >= len(self._rounds)
         if self.reward_mode == "delta":
@@ -377,11 +408,22 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             self._obs, self._slots = None, np.zeros(0, np.int64)
             test = self._run.evaluate(self._run.dataset.test.name)
             info.update({f"test_{k}": v for k, v in _scores_info(test).items()})
+            seen = self._run.dataset.test_seen
+            if seen is not None:
+                info.update(
+                    {f"test_seen_{k}": v for k, v in _scores_info(self._run.evaluate(seen.name)).items()}
+                )
         else:
             self._observe()
         info.update(self._base_info())
         info.update(acted)
         return self._observation(), float(reward), terminated, False, info
+
+    def _reward_score(self, s: Scores) -> float:
+        """The validation score rewards are made of (a fraction): F at the threshold, or pixel AP."""
+        if self.reward_score == "ap":
+            return float(s.average_precision or 0.0)
+        return s.f_score if not math.isnan(s.f_score) else 0.0
 
     # -- observation ----------------------------------------------------------------------------
     def _observe(self) -> None:
@@ -484,8 +526,11 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
 
 def _scores_info(s: Scores) -> dict[str, float]:
-    return {
+    out = {
         "precision": 100.0 * s.precision,
         "recall": 100.0 * s.recall,
         "f_score": 100.0 * s.f_score if not math.isnan(s.f_score) else 0.0,
     }
+    if s.average_precision is not None:
+        out["average_precision"] = 100.0 * s.average_precision
+    return out

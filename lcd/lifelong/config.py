@@ -30,6 +30,7 @@ class LifelongConfig:
     rejected: str = "ignore"  # what a rejected candidate teaches: "ignore" (paper) or "negative" (not-change)
     sampling: str = "epochs"  # retraining batches: "epochs" (shuffled epochs of one set) or "balanced"
     kb_share: float = 0.5  # "balanced": share of batch slots from the knowledge base's own frames
+    bank_defects: float = 0.0  # share of generic priors given COCO-like cut-out defects (lcd.priors.defects)
     retrain_seed: int = 0  # salt of every retraining stream (0: the run seed's own; else a noise-floor rerun)
 
     def __post_init__(self) -> None:
@@ -49,6 +50,8 @@ class LifelongConfig:
             raise ValueError(f"unknown sampling {self.sampling!r}; valid: {', '.join(SAMPLING_MODES)}")
         if isinstance(self.kb_share, bool) or not 0.0 <= self.kb_share <= 1.0:
             raise ValueError(f"kb_share must be in [0, 1], got {self.kb_share!r}")
+        if isinstance(self.bank_defects, bool) or not 0.0 <= self.bank_defects <= 1.0:
+            raise ValueError(f"bank_defects must be a share in [0, 1], got {self.bank_defects!r}")
         if (
             not isinstance(self.retrain_seed, int)
             or isinstance(self.retrain_seed, bool)
@@ -81,6 +84,7 @@ _LATER_DEFAULTS: dict[str, Any] = {
     "sampling": "epochs",
     "kb_share": 0.5,
     "retrain_seed": 0,
+    "bank_defects": 0.0,
 }
 
 

@@ -52,6 +52,7 @@ from lcd.lifelong.training import (
 )
 from lcd.metrics import Scores
 from lcd.priors import PriorFilter, filter_config, generic_bank
+from lcd.priors.defects import BankDefects
 from lcd.seeding import child_rng, child_seed
 
 RUN_FORMAT = "lcd-lifelong-run"
@@ -133,7 +134,8 @@ class LifelongRun:
         self.kb = KnowledgeBase(self.root / "kb", create=True)
         self._aligned: dict[str, AlignedRound] = {}
         self._references = np.stack([f.rgb for f in dataset.reference.frames])
-        self.bank = generic_bank(cfg.bank_per_category, seed, size=cfg.bank_size)
+        defects = BankDefects(share=cfg.bank_defects) if cfg.bank_defects > 0 else None
+        self.bank = generic_bank(cfg.bank_per_category, seed, size=cfg.bank_size, defects=defects)
         self.results: list[GenerationResult] = []
         self.model: CSCDNet
         self._model_generation: int | None = None  # the generation ``self.model`` is

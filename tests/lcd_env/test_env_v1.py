@@ -1,0 +1,95 @@
+"""LCD-v1 / LCD-Tiny-v1 (the lifelong protocol): settings, checkers, scores, determinism across processes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from lcd_env import LifelongChangeDetectionEnv
+from lcd_env.registration import LIFELONG_V1
+
+FAST = {"retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
+
+
+@pytest.fixture()
+def v1_kwargs(env_cache: str) -> dict:
+    return {"workspace": "living_room", "cache_dir": env_cache, "seed_pool": [0],
+            "lifelong": {**LIFELONG_V1, "threshold": 0.2, **FAST}}  # fmt: skip
+
+
+def test_v1_ids_carry_the_lifelong_protocol():
+    env = gym.make("LCD-v1", workspace="living_room")  # constructing does not drive or train
+    u = env.unwrapped
+    assert (u.rounds, u.seen_test, u.schedule, u.reward_score) == (5, True, "retrain", "f")
+    assert (u.cfg.rejected, u.cfg.sampling) == ("negative", "balanced") and u.cfg.bank_defects > 0
+    assert env.action_space == gym.make("LCD-v0", workspace="living_room").action_space
+    assert json.loads(env.spec.to_json())["kwargs"]["lifelong"] == LIFELONG_V1
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"reward_score": "iou"}, "unknown reward_score 'iou'; valid: f, ap"),
+        ({"schedule": "other"}, "unknown schedule 'other'; valid: retrain, 1, 2, mixed, alternate"),
+        ({"seen_test": 1}, "seen_test must be a bool"),
+        ({"lifelong": {"kb_share": -0.5}}, "kb_share must be in [0, 1]"),
+        ({"lifelong": {"rejected": "forget"}}, "unknown rejected mode 'forget'; valid: ignore, negative"),
+        ({"lifelong": {"sampling": "uniform"}}, "unknown sampling 'uniform'; valid: epochs, balanced"),
+        ({"lifelong": {"bank_defects": 1.5}}, "bank_defects must be a share in [0, 1]"),
+    ],
+)
+def test_bad_v1_arguments_name_the_valid_ones(kwargs, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace("[", r"\[")):
+        LifelongChangeDetectionEnv(**{"preset": "tiny", **kwargs})
+
+
+def test_v1_passes_the_gymnasium_and_sb3_checkers(v1_kwargs):
+    env = gym.make("LCD-Tiny-v1", **v1_kwargs)
+    gym_check_env(env.unwrapped)
+    sb3_check_env(env, warn=True)
+    env.close()
+
+
+def _final_info(kwargs: dict, seed: int = 0) -> dict:
+    env = gym.make("LCD-Tiny-v1", **kwargs)
+    _, info = env.reset(seed=seed)
+    rng, done, total = np.random.default_rng(1), False, 0.0
+    while not done:
+        _, reward, terminated, truncated, info = env.step(
+            rng.integers(0, 2, env.action_space.n).astype(np.int8)
+        )
+        total += reward
+        done = terminated or truncated
+    env.close()
+    return {**info, "return": total}
+
+
+def test_v1_episode_ends_with_both_tests_and_average_precision(v1_kwargs):
+    info = _final_info(v1_kwargs)
+    for key in ("test_f_score", "test_average_precision", "test_seen_f_score", "test_seen_average_precision"):
+        assert 0.0 <= info[key] <= 100.0, key
+    assert "kb_rejected" in info and info["kb_rejected"] + info["kb_detected"] > 0
+    ap = _final_info({**v1_kwargs, "reward_score": "ap"})
+    assert ap["test_f_score"] == info["test_f_score"]  # the reward's score does not change the episode
+    assert ap["return"] != info["return"]
+
+
+def test_v1_episodes_are_identical_across_processes(v1_kwargs):
+    here = _final_info(v1_kwargs)
+    code = (
+        "import json, sys; sys.path.insert(0, 'tests/lcd_env'); import lcd_env; "
+        "from test_env_v1 import _final_info; "
+        f"print(json.dumps(_final_info(json.loads({json.dumps(json.dumps(v1_kwargs))}))))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=600
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == json.loads(json.dumps(here))
