@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import cv2
@@ -78,6 +79,7 @@ def test_inputs_never_written_and_clean_priors_keep_their_arrays() -> None:
             assert q.rgb is p.rgb and q.mask is p.mask
         else:
             assert q.meta["defects"] == list(DEFECT_KINDS) and q.filter_score is None
+            assert json.loads(json.dumps(q.meta)) == q.meta  # JSON-native, as the knowledge base needs
 
 
 def _boundary_distance(mask: np.ndarray) -> np.ndarray:
