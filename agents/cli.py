@@ -136,7 +136,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from agents.baselines import make_baseline
     from agents.episode import episode_table, run_episode
 
-    env_id = "LCD-Tiny-v0" if args.preset == "tiny" else "LCD-v0"
+    env_id = _env_id(args.preset, args.protocol)
     if args.workspace != "random":
         _flag("--workspace", check_workspace_kind, args.workspace)
     _check_agent("--agent", args.agent)
@@ -186,6 +186,12 @@ def _json_object(text: str, flag: str) -> dict[str, Any]:
     return value
 
 
+def _env_id(preset: str, protocol: str) -> str:
+    """The registered id of ``protocol`` ("v0": the paper's, "v1": the lifelong benchmark) at ``preset``."""
+    version = protocol[1:]
+    return f"LCD-Tiny-v{version}" if preset == "tiny" else f"LCD-v{version}"
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from agents.backends import Backend
     from agents.compare import EpisodeSpec, run_specs, summarise, write_outputs
@@ -201,8 +207,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     datasets = [f"{WORKSPACE_CODES[k]}-{g}" for k, g in _flag("--datasets", parse_datasets, args.datasets)]
     seeds = _flag("--seeds", parse_seeds, args.seeds)
     specs = [EpisodeSpec(a, d, s) for d in datasets for s in seeds for a in agents]
-    env_kwargs = {"id": "LCD-Tiny-v0" if args.preset == "tiny" else "LCD-v0", "cache_dir": args.cache,
-                  "rounds": args.rounds}  # fmt: skip
+    env_kwargs: dict[str, Any] = {"id": _env_id(args.preset, args.protocol), "cache_dir": args.cache}
+    rounds = args.rounds if args.rounds is not None else (1 if args.protocol == "v0" else None)
+    if rounds is not None:  # v0: the paper's one drive; v1: the id's own (5) unless given
+        env_kwargs["rounds"] = rounds
     if args.preset == "paper":
         env_kwargs["preset"] = "paper"
     if args.lifelong is not None:
@@ -343,6 +351,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--preset", default="quick", choices=PRESETS)
     run.add_argument("--rounds", type=int, default=None, help="drives learnt from (default: the env's)")
+    run.add_argument("--protocol", default="v0", choices=("v0", "v1"),
+                     help="v0: the paper's (LCD-v0); v1: the lifelong benchmark (LCD-v1)")  # fmt: skip
     run.add_argument("--cache", default="runs/cache", help="generation-1 detector cache directory")
     run.add_argument("--run-dir", default=None, help="keep the episode's run directory here")
     run.add_argument("--json", default=None, help="also write the episode as JSON")
@@ -362,7 +372,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     cmp_.add_argument("--agents", default="paper,paper-no-filter,generic-only,random,confidence,oracle",
                       help="comma-separated agent names")  # fmt: skip
-    cmp_.add_argument("--rounds", type=int, default=1, help="drives learnt from per episode (the paper: 1)")
+    cmp_.add_argument("--rounds", type=int, default=None,
+                      help="drives learnt from per episode (default: 1 at v0, the paper's; 5 at v1)")  # fmt: skip
+    cmp_.add_argument("--protocol", default="v0", choices=("v0", "v1"),
+                      help="v0: the paper's (LCD-v0); v1: the lifelong benchmark (LCD-v1)")  # fmt: skip
     cmp_.add_argument("--lifelong", default=None, metavar="JSON",
                       help='LifelongConfig overrides for every episode, e.g. \'{"retrain_iterations": 60}\'')  # fmt: skip
     cmp_.add_argument("--backend", default="inprocess", choices=("inprocess", "pool", "ray"),

@@ -39,6 +39,14 @@ SCHEDULES = ("retrain", "1", "2", "mixed", "alternate")  # object groups of the 
 FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "synthetic_pairs": 64}
 """A retraining budget for agents that need many steps (its test F: docs/results/agents.md)."""
 BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
+LIFELONG_V1: dict[str, Any] = {
+    "rejected": "negative",
+    "sampling": "balanced",
+    "kb_share": 0.8,
+    "bank_defects": 0.5,
+}
+"""The lifelong protocol's retraining (``protocol="v1"``, ``LCD-v1``): see the env's Version History."""
+PROTOCOLS: dict[str, dict[str, Any]] = {"v0": {}, "v1": LIFELONG_V1}
 ENV_POLICY = "env"  # the policy name recorded with every entry the env admits
 DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
 
@@ -151,7 +159,9 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
       datasets x 3 seeds: docs/results/agents.md and timings.md). ``LCD-Fast-v0`` is
       LCD-v0 with ``budget="fast"``.
     - ``lifelong``: overrides of ``lcd.lifelong.LifelongConfig`` fields (a dict
-      of primitives), applied over the budget's.
+      of primitives), applied over the budget's and the protocol's.
+    - ``protocol``: ``"v0"`` (the paper's retraining) or ``"v1"`` (the
+      lifelong protocol's: ``LIFELONG_V1``; ``LCD-v1`` sets it).
     - ``render_mode``: ``"rgb_array"`` or None.
     - ``reward_score``: ``"f"`` (default: validation F at the fixed threshold)
       or ``"ap"`` (validation pixel average precision, threshold-free); the
@@ -196,9 +206,13 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         reward_score: str = "f",
         schedule: str = "retrain",
         seen_test: bool = False,
+        protocol: str = "v0",
     ) -> None:
         if budget not in BUDGETS:
             raise ValueError(f"unknown budget {budget!r}; valid: {', '.join(BUDGETS)}")
+        if protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
+        self.protocol = protocol
         if reward_score not in REWARD_SCORES:
             raise ValueError(f"unknown reward_score {reward_score!r}; valid: {', '.join(REWARD_SCORES)}")
         if schedule not in SCHEDULES:
@@ -233,7 +247,8 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 f"got {lifelong!r}"
             )
         self.budget = budget
-        self.cfg: LifelongConfig = lifelong_config(preset, **{**BUDGETS[budget], **(lifelong or {})})
+        overrides = {**BUDGETS[budget], **PROTOCOLS[protocol], **(lifelong or {})}
+        self.cfg: LifelongConfig = lifelong_config(preset, **overrides)
         self.folder = None if dataset is None else read_folder(dataset)
         self.dataset_name = dataset_name
         if self.folder is not None:

@@ -9,13 +9,6 @@ import gymnasium as gym
 from lcd_env.env import MAX_ROUNDS
 
 ENTRY_POINT = "lcd_env.env:LifelongChangeDetectionEnv"
-LIFELONG_V1: dict[str, object] = {
-    "rejected": "negative",
-    "sampling": "balanced",
-    "kb_share": 0.8,
-    "bank_defects": 0.5,
-}
-"""The lifelong protocol's retraining (``LCD-v1``): see the env's Version History."""
 ENV_IDS: dict[str, dict[str, object]] = {
     "LCD-v0": {"preset": "quick"},
     "LCD-Fast-v0": {"preset": "quick", "budget": "fast"},
@@ -24,12 +17,13 @@ ENV_IDS: dict[str, dict[str, object]] = {
         "rounds": 2,
         "lifelong": {"threshold": 0.2},
     },  # an untrained tiny detector is unsure
-    "LCD-v1": {"preset": "quick", "rounds": 5, "seen_test": True, "lifelong": dict(LIFELONG_V1)},
+    "LCD-v1": {"preset": "quick", "protocol": "v1", "rounds": 5, "seen_test": True},
     "LCD-Tiny-v1": {
         "preset": "tiny",
+        "protocol": "v1",
         "rounds": 2,
         "seen_test": True,
-        "lifelong": {**LIFELONG_V1, "threshold": 0.2},
+        "lifelong": {"threshold": 0.2},
     },
 }
 

@@ -44,3 +44,18 @@ def test_device_and_gen1_threads_flags_are_checked(tmp_path, capsys, monkeypatch
     import os
 
     assert os.environ["LCD_DEVICE"] == "cpu" and os.environ["LCD_GEN1_THREADS"] == "3"
+
+
+def test_protocol_flag_picks_the_registered_id(capsys):
+    import gymnasium as gym
+    import pytest
+
+    import lcd_env  # noqa: F401
+    from agents.cli import _env_id
+
+    assert [_env_id(p, v) for p, v in [("tiny", "v0"), ("quick", "v0"), ("tiny", "v1"), ("quick", "v1")]] == [
+        "LCD-Tiny-v0", "LCD-v0", "LCD-Tiny-v1", "LCD-v1"]  # fmt: skip
+    assert all(_env_id(p, "v1") in gym.registry for p in ("tiny", "quick"))
+    with pytest.raises(SystemExit) as exc:
+        main(["compare", "--protocol", "v2", "--agents", "paper"])
+    assert exc.value.code == 2 and "invalid choice: 'v2'" in capsys.readouterr().err

@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from lcd_env import LifelongChangeDetectionEnv
-from lcd_env.registration import LIFELONG_V1
+from lcd_env.env import LIFELONG_V1
 
 FAST = {"retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
 
@@ -21,7 +21,7 @@ FAST = {"retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
 @pytest.fixture()
 def v1_kwargs(env_cache: str) -> dict:
     return {"workspace": "living_room", "cache_dir": env_cache, "seed_pool": [0],
-            "lifelong": {**LIFELONG_V1, "threshold": 0.2, **FAST}}  # fmt: skip
+            "lifelong": {"threshold": 0.2, **FAST}}  # fmt: skip
 
 
 def test_v1_ids_carry_the_lifelong_protocol():
@@ -30,13 +30,16 @@ def test_v1_ids_carry_the_lifelong_protocol():
     assert (u.rounds, u.seen_test, u.schedule, u.reward_score) == (5, True, "retrain", "f")
     assert (u.cfg.rejected, u.cfg.sampling) == ("negative", "balanced") and u.cfg.bank_defects > 0
     assert env.action_space == gym.make("LCD-v0", workspace="living_room").action_space
-    assert json.loads(env.spec.to_json())["kwargs"]["lifelong"] == LIFELONG_V1
+    assert json.loads(env.spec.to_json())["kwargs"]["protocol"] == "v1"
+    mine = gym.make("LCD-v1", lifelong={"threshold": 0.3}).unwrapped.cfg  # overrides keep the protocol
+    assert (mine.threshold, mine.rejected, mine.kb_share) == (0.3, "negative", LIFELONG_V1["kb_share"])
     env.close()
 
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
+        ({"protocol": "v2"}, "unknown protocol 'v2'; valid: v0, v1"),
         ({"reward_score": "iou"}, "unknown reward_score 'iou'; valid: f, ap"),
         ({"schedule": "other"}, "unknown schedule 'other'; valid: retrain, 1, 2, mixed, alternate"),
         ({"seen_test": 1}, "seen_test must be a bool"),
