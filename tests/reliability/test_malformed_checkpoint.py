@@ -59,19 +59,27 @@ def test_no_truncation_loads(saved):
             load_checkpoint(saved, device="cpu")
 
 
-def test_no_byte_flip_loads_different_weights(saved, model):
-    data = saved.read_bytes()
-    refused = 0
-    for i in range(0, len(data), len(data) // 150):
-        flipped = bytearray(data)
-        flipped[i] ^= 0x10
-        saved.write_bytes(bytes(flipped))
-        try:
-            assert _same_weights(saved, model), f"a flip at byte {i} loaded other weights"
-        except ValueError as err:
-            assert "det.pt" in str(err)
-            refused += 1
-    assert refused > 100  # most bytes are weights: their flips are caught by state_sha256
+# figures of `python bench/reliability_sweep.py checkpoint` (docs/reliability.md), 401 flips each:
+# format 2 refused 96 % of them and loaded the exact weights for the rest (zip metadata), never other
+# weights; format 1 (no state_sha256) loaded other weights for 92 %
+SWEEP_REFUSED_V2, SWEEP_OTHER_V1 = 0.96, 0.92
+
+
+@pytest.mark.parametrize("fmt, flips", [(2, 100), (1, 20)])
+def test_no_byte_flip_loads_different_weights(tmp_path, model, fmt, flips):
+    from bench.reliability_sweep import checkpoint_flip_outcome, flip_positions, write_checkpoint
+
+    path = tmp_path / "det.pt"
+    data = write_checkpoint(path, model, fmt)
+    outcomes = {"refused": 0, "exact": 0, "other": 0, "crashed": 0}
+    for i in flip_positions(len(data), flips):
+        outcomes[checkpoint_flip_outcome(path, data, i, model)] += 1
+    n = sum(outcomes.values())
+    assert outcomes["crashed"] == 0, outcomes
+    if fmt == 2:  # every flip refused or harmless, as in the sweep
+        assert outcomes["other"] == 0 and outcomes["refused"] >= (SWEEP_REFUSED_V2 - 0.1) * n, outcomes
+    else:  # without the digest most flips load other weights: the test above can fail
+        assert outcomes["other"] >= (SWEEP_OTHER_V1 - 0.2) * n, outcomes
 
 
 def test_a_folder_in_place_of_the_file(tmp_path):

@@ -203,32 +203,26 @@ def test_a_garbage_wal_file_is_ignored(kb_dir):
     assert verify(kb_dir).ok
 
 
-def test_no_byte_flip_in_the_database_goes_unnoticed(kb_dir, tmp_path):
-    """Each flip is refused on reading, flagged by verify, or changed nothing that is read."""
-    before = _read_all(kb_dir)
-    data = (kb_dir / "kb.sqlite").read_bytes()
-    outcomes = {"refused": 0, "flagged": 0, "harmless": 0}
+# figures of `python bench/reliability_sweep.py kb` (docs/reliability.md): every byte of this database
+# flipped, none changed what is read while verify passed, none crashed a reader; 20 % or more of all flips
+# were refused or flagged (the rest fall in free space and unused header bytes)
+SWEEP_DETECTED_SHARE = 0.2
+
+
+def test_no_byte_flip_in_the_database_goes_unnoticed(tmp_path):
+    """A stride of the sweep's flips: each refused on reading, flagged by verify, or changing nothing read."""
+    from bench.reliability_sweep import build_kb, kb_flip_outcome, read_all
+
+    root = build_kb(tmp_path / "kb")  # the sweep's database
+    data = (root / "kb.sqlite").read_bytes()
+    before = read_all(root)
+    outcomes = {"refused": 0, "flagged": 0, "harmless": 0, "silent": 0, "crashed": 0}
     for i in range(0, len(data), len(data) // 200):
-        flipped = bytearray(data)
-        flipped[i] ^= 0x10
-        (kb_dir / "kb.sqlite").write_bytes(bytes(flipped))
-        for side in ("kb.sqlite-wal", "kb.sqlite-shm"):
-            (kb_dir / side).unlink(missing_ok=True)
-        try:
-            report = verify(kb_dir)
-        except KnowledgeBaseError:
-            outcomes["refused"] += 1
-            continue
-        try:
-            after = _read_all(kb_dir)
-        except KnowledgeBaseError:
-            outcomes["refused"] += 1
-            assert not report.ok, f"a flip at byte {i} breaks reading and verify passed"
-            continue
-        same = len(after) == len(before) and all(map(entries_equal, after, before))
-        assert same or not report.ok, f"a flip at byte {i} changed what is read and verify passed"
-        outcomes["flagged" if not report.ok else "harmless"] += 1
-    assert outcomes["refused"] + outcomes["flagged"] > 0, outcomes
+        outcome, _ = kb_flip_outcome(root, data, i, before)
+        outcomes[outcome] += 1
+        assert outcome not in ("silent", "crashed"), f"a flip at byte {i}: {outcome}"
+    detected = outcomes["refused"] + outcomes["flagged"]
+    assert detected >= 0.5 * SWEEP_DETECTED_SHARE * sum(outcomes.values()), outcomes
 
 
 def _blob_files(root: Path) -> list[str]:
