@@ -42,11 +42,12 @@ from lcd.lifelong import (
     admit_none,
     anti_oracle_policy,
     lifelong_config,
+    noisy_oracle_policy,
     oracle_policy,
     paper_policy,
 )
 
-POLICIES = ("paper", "oracle", "anti-oracle", "none")
+POLICIES = ("paper", "oracle", "anti-oracle", "none", "noisy-oracle:P")  # P: the share of bits flipped
 DEFAULT_VARIANTS = {
     "v0": {},
     "negative": {"rejected": "negative"},
@@ -81,7 +82,23 @@ def _policy(name: str, run: LifelongRun) -> AdmissionPolicy:
         return oracle_policy(run.truth)
     if name == "anti-oracle":
         return anti_oracle_policy(run.truth)
+    if name.startswith("noisy-oracle:"):
+        return noisy_oracle_policy(run.truth, float(name.partition(":")[2]), run.seed)
     return admit_none
+
+
+def _check_policy(name: str) -> None:
+    if name.startswith("noisy-oracle:"):
+        try:
+            noisy_oracle_policy(lambda obs: [], float(name.partition(":")[2]), 0)
+        except ValueError as exc:
+            raise ValueError(f"policy {name!r}: {exc}") from None
+    elif name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; valid: {', '.join(POLICIES)}")
+
+
+def _command() -> str:
+    return " ".join(["python -m lcd.experiments.protocol", *sys.argv[1:]])
 
 
 def _commit() -> str:
@@ -120,7 +137,7 @@ def run_episode(ep: Episode, out: Path, cache: str | None) -> dict[str, Any]:
         "generations": gens,
         "seconds": round(time.time() - start, 1),
         "commit": _commit(),
-        "command": " ".join(sys.argv),
+        "command": _command(),
     }
     path = out / "records" / f"{ep.name}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -147,11 +164,14 @@ def _parse_variant(spec: str) -> tuple[str, dict[str, Any]]:
     return name, overrides
 
 
+def _records(out: Path) -> list[dict[str, Any]]:
+    return [json.loads(path.read_text()) for path in sorted((out / "records").glob("*.json"))]
+
+
 def summary(out: Path) -> str:
     """A markdown table of the final generation: test F / AP, seen F / AP per (variant, policy)."""
     rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for path in sorted((out / "records").glob("*.json")):
-        rec = json.loads(path.read_text())
+    for rec in _records(out):
         rows.setdefault((rec["variant"], rec["policy"]), []).append(rec)
     lines = [
         "| variant | policy | n | test F | test AP | seen F | seen AP | admitted real % |",
@@ -193,14 +213,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--cache", default="runs/cache")
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--summary", action="store_true", help="print the table of the records in OUT and exit")
+    p.add_argument(
+        "--figures", type=Path, default=None, help="draw the records' figures into this folder and exit"
+    )
     args = p.parse_args(argv)
     if args.summary:
         print(summary(args.out))
         return 0
+    if args.figures is not None:
+        from lcd.experiments.protocol_plots import draw_figures
+
+        for path in draw_figures(_records(args.out), args.figures, _command()):
+            print(path)
+        return 0
     policies = args.policies.split(",")
-    bad = sorted(set(policies) - set(POLICIES))
-    if bad:
-        p.error(f"unknown policies {bad}; valid: {', '.join(POLICIES)}")
+    for name in policies:
+        try:
+            _check_policy(name)
+        except ValueError as exc:
+            p.error(str(exc))
     variants = dict(args.variant) if args.variant else DEFAULT_VARIANTS
     for ov in variants.values():
         lifelong_config(args.preset, **ov)  # a bad override fails here, before any work

@@ -13,6 +13,7 @@ from lcd.lifelong.policy import (
     PolicyContext,
     admit_none,
     anti_oracle_policy,
+    noisy_oracle_policy,
     oracle_policy,
     paper_policy,
     paper_policy_without_filter,
@@ -21,6 +22,7 @@ from lcd.lifelong.run import GenerationResult, LifelongRun
 
 __all__ = [
     "anti_oracle_policy",
+    "noisy_oracle_policy",
     "Admission",
     "AdmissionPolicy",
     "GenerationResult",

@@ -84,3 +84,24 @@ def anti_oracle_policy(
         return Admission(np.array([not t.is_real for t in truths], bool), filter_generic, "anti-oracle")
 
     return policy
+
+
+def noisy_oracle_policy(
+    truth_of: Callable[[Observation], list[CandidateTruth]], p: float, seed: int, filter_generic: bool = True
+) -> AdmissionPolicy:
+    """The oracle's bits with a share ``p`` of the candidates flipped (analysis only: dose-response).
+
+    ``round(p * n)`` candidates of each drive are flipped, chosen by a stream of
+    ``seed`` and the generation, so a policy's episodes repeat bit for bit.
+    """
+    if isinstance(p, bool) or not 0.0 <= p <= 1.0:
+        raise ValueError(f"noisy oracle: p must be a share in [0, 1], got {p!r}")
+    from lcd.seeding import child_rng
+
+    def policy(obs: Observation, ctx: PolicyContext) -> Admission:
+        bits = np.array([t.is_real for t in truth_of(obs)], bool)
+        flip = child_rng(seed, "noisy-oracle", ctx.generation).permutation(len(bits))[: round(p * len(bits))]
+        bits[flip] = ~bits[flip]
+        return Admission(bits, filter_generic, f"noisy-oracle:{p:g}")
+
+    return policy
