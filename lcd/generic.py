@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from lcd.atomic import write_text_atomic
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import (
     RETRAIN_ONLY_FIELDS,
@@ -98,6 +99,59 @@ def _say(progress: bool | None, text: str) -> None:
         tqdm.write(text, file=sys.stderr)  # above any progress bar in use (e.g. lcd compare's)
 
 
+def generation1_parts(
+    references: np.ndarray,
+    priors: Sequence[ObjectPrior],
+    detector: DetectorConfig,
+    synth: SynthConfig,
+    seed: int,
+    threads: int | None = None,
+) -> dict[str, object]:
+    """What decides a generation-1 detector, part by part (the frames and the bank as digests).
+
+    Written beside each cached detector, so that a miss can say which part differs from a
+    detector of the same frames and bank (:func:`explain_miss`).
+    """
+    frames = hashlib.sha256(np.ascontiguousarray(references).tobytes() + str(references.shape).encode())
+    bank = hashlib.sha256()
+    for p in priors:
+        bank.update(p.rgb.tobytes() + np.packbits(p.mask).tobytes() + str(p.rgb.shape).encode())
+    return {
+        "references": frames.hexdigest(),
+        "priors": bank.hexdigest(),
+        "detector": config_hash(generation1_view(detector)),
+        "synth": asdict(synth),
+        "seed": seed,
+        "threads": gen1_threads() if threads is None else threads,
+        "trainer": TRAINER_VERSION,
+    }
+
+
+def explain_miss(cache_dir: str | os.PathLike[str], parts: dict[str, object]) -> str | None:
+    """Why the cache holds no detector for ``parts``, when it holds one of the same frames and bank.
+
+    Names the closest such file and the parts that differ (e.g. "threads 1 there, 2 here");
+    None when no detector of those frames and bank is cached (or none says what decided it).
+    """
+    parts = json.loads(json.dumps(parts, sort_keys=True))  # as a file holds it (tuples as lists)
+    best: tuple[int, str, list[str]] | None = None
+    for side in sorted(Path(cache_dir).glob("gen1-*.json")):
+        try:
+            there = json.loads(side.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            continue
+        if not isinstance(there, dict) or any(there.get(k) != parts[k] for k in ("references", "priors")):
+            continue
+        diff = [k for k in parts if there.get(k) != parts[k]]
+        if diff and (best is None or len(diff) < best[0]):
+            what = [f"{k} {there.get(k)!r} there, {parts[k]!r} here" if k in ("seed", "threads", "trainer")
+                    else f"{k} differs" for k in diff]  # fmt: skip
+            best = (len(diff), side.with_suffix(".pt").name, what)
+    if best is None:
+        return None
+    return f"the cache holds this room's generation 1 as {best[1]}, but {'; '.join(best[2])}"
+
+
 def generation1_key(
     references: np.ndarray,
     priors: Sequence[ObjectPrior],
@@ -176,8 +230,12 @@ def generic_detector(
     if os.environ.get(PROGRESS_ENV) == "0":
         progress = False
     where = f", to be cached as {path}" if path is not None else " (no cache folder: not kept)"
+    parts = generation1_parts(references, priors, detector, synth, seed, threads)
+    why = explain_miss(cache_dir, parts) if cache_dir is not None and Path(cache_dir).is_dir() else None
+    if why is not None:
+        log.info("generation-1 cache miss: %s", why)
     _say(progress, f"lcd: training generation 1 (seed {seed}): {detector.gen1_iterations} steps at "
-                   f"{threads} torch thread(s){where}")  # fmt: skip
+                   f"{threads} torch thread(s){where}" + (f" ({why})" if why else ""))  # fmt: skip
     t0 = time.perf_counter()
     bar = progress if progress is not None else sys.stderr.isatty()
     with torch_threads(threads):
@@ -190,4 +248,5 @@ def generic_detector(
         extra = {"seed": seed, "synth": asdict(synth), "n_refs": int(len(references)), "threads": threads,
                  "trainer": TRAINER_VERSION}  # fmt: skip
         save_checkpoint(path, model, detector, extra)
+        write_text_atomic(path.with_suffix(".json"), json.dumps(parts, sort_keys=True))  # for explain_miss
     return model, False
