@@ -233,8 +233,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ValueError as exc:
             p.error(str(exc))
     variants = dict(args.variant) if args.variant else DEFAULT_VARIANTS
-    for ov in variants.values():
-        lifelong_config(args.preset, **ov)  # a bad override fails here, before any work
+    for name, ov in variants.items():  # a bad override fails here, before any work
+        try:
+            lifelong_config(args.preset, **ov)
+        except ValueError as exc:
+            p.error(f"variant {name!r}: {exc}")
     eps = [Episode(kind, group, int(s), v, tuple(sorted(ov.items())), pol, args.drives, args.preset)
            for kind, group in parse_datasets(args.datasets) for s in args.seeds.split(",")
            for v, ov in variants.items() for pol in policies]  # fmt: skip

@@ -1,0 +1,65 @@
+"""The protocol measurement's command: variants, policies, tables and figures from records."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lcd.experiments.protocol import _parse_variant, main, summary
+from lcd.lifelong import PolicyContext, noisy_oracle_policy
+
+
+def test_variants_parse_json_values_and_refuse_bad_ones():
+    assert _parse_variant("bal=rejected=negative,kb_share=0.8,pseudo_pairs=false") == (
+        "bal", {"rejected": "negative", "kb_share": 0.8, "pseudo_pairs": False})  # fmt: skip
+    with pytest.raises(Exception, match="expected NAME=key=value"):
+        _parse_variant("bal")
+    with pytest.raises(SystemExit) as exc:  # a bad override fails before any work
+        main(["/tmp/unused", "--variant", "x=kb_share=2"])
+    assert exc.value.code == 2
+
+
+@pytest.mark.parametrize("policy", ["noisy-oracle:1.5", "noisy-oracle:x", "greedy"])
+def test_bad_policies_are_refused(policy, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([str(tmp_path), "--policies", policy])
+    assert exc.value.code == 2 and "policy" in capsys.readouterr().err
+
+
+class _Obs:
+    def __init__(self, n):
+        self.n = n
+
+
+def test_noisy_oracle_flips_its_share_and_repeats():
+    real = np.arange(10) % 2 == 1
+
+    def truth_of(obs):
+        return [type("T", (), {"is_real": bool(x)})() for x in real]
+
+    ctx = PolicyContext(2, "group2", {}, 0.0, np.zeros(0))
+    a = noisy_oracle_policy(truth_of, 0.3, seed=4)(_Obs(10), ctx).admit
+    b = noisy_oracle_policy(truth_of, 0.3, seed=4)(_Obs(10), ctx).admit
+    assert np.array_equal(a, b) and int((a != real).sum()) == 3
+    assert np.array_equal(noisy_oracle_policy(truth_of, 1.0, seed=4)(_Obs(10), ctx).admit, ~real)
+    with pytest.raises(ValueError, match="share in"):
+        noisy_oracle_policy(truth_of, -0.1, seed=0)
+
+
+def _record(policy, ap, real):
+    gen = {"test": {"f_score": ap / 2, "average_precision": ap}, "test_seen": {"f_score": 0.1, "average_precision": 0.2},
+           "admitted_real": real}  # fmt: skip
+    return {"variant": "v", "policy": policy, "generations": [{**gen, "admitted_real": None}, gen, gen]}
+
+
+def test_summary_and_figures_from_records(tmp_path):
+    (tmp_path / "records").mkdir()
+    for i, (policy, ap, real) in enumerate(
+        [("paper", 0.3, 0.5), ("oracle", 0.4, 1.0), ("anti-oracle", 0.1, 0.0)]
+    ):
+        (tmp_path / "records" / f"{i}.json").write_text(json.dumps(_record(policy, ap, real)))
+    table = summary(tmp_path)
+    assert "| v | oracle | 1 | 20.0 | 40.0 | 10.0 | 20.0 | 100 |" in table
+    assert main([str(tmp_path), "--figures", str(tmp_path / "fig")]) == 0
+    assert (tmp_path / "fig" / "generations.png").stat().st_size > 10_000
+    assert (tmp_path / "fig" / "dose_response.png").stat().st_size > 10_000
