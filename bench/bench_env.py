@@ -86,6 +86,8 @@ def main() -> None:
     ap.add_argument("--resets", type=int, default=3, help="timed resets after the first")
     ap.add_argument("--steps", type=int, default=6, help="timed steps (episodes of --rounds drives)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--protocol", default="v0", choices=("v0", "v1"),
+                    help="v0: LCD-v0 (the paper's); v1: LCD-v1 (the lifelong benchmark's retraining)")
     ap.add_argument("--budget", default="preset", choices=("preset", "fast"),
                     help="the env's retraining budget (fast: LCD-Fast-v0's)")
     ap.add_argument("--lifelong", default=None, metavar="JSON",
@@ -108,7 +110,8 @@ def main() -> None:
     def reset() -> None:
         env.reset(seed=args.seed)
 
-    env_id = {"tiny": "LCD-Tiny-v0", "quick": "LCD-v0"}.get(args.preset, "LCD-v0")
+    version = args.protocol[1:]
+    env_id = f"LCD-Tiny-v{version}" if args.preset == "tiny" else f"LCD-v{version}"
     kwargs: dict[str, Any] = {
         "workspace": args.workspace,
         "test_group": 1,
