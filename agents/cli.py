@@ -214,7 +214,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if args.preset == "paper":
         env_kwargs["preset"] = "paper"
     if args.lifelong is not None:
-        env_kwargs["lifelong"] = _json_object(args.lifelong, "--lifelong")
+        from lcd.lifelong import lifelong_config
+
+        overrides = _json_object(args.lifelong, "--lifelong")
+        _flag("--lifelong", lambda: lifelong_config(args.preset, **overrides))  # unknown settings: usage
+        env_kwargs["lifelong"] = overrides
     out = Path(args.out)
     backend = _flag("--backend", Backend, args.backend, args.workers, args.episode_threads, args.address)
     records = run_specs(specs, out, env_kwargs, progress=not args.quiet, backend=backend)

@@ -516,7 +516,7 @@ def test_a_newer_schema_version_is_refused_naming_file_and_versions(kb_dir, caps
     ):
         with pytest.raises(SchemaVersionError, match=want):
             opener()
-    assert main(["kb", "info", str(kb_dir)]) == 2 and "schema version 99" in capsys.readouterr().err
+    assert main(["kb", "info", str(kb_dir)]) == 1 and "schema version 99" in capsys.readouterr().err
 
 
 def test_what_is_not_a_knowledge_base_is_named(tmp_path, capsys):
@@ -533,7 +533,7 @@ def test_what_is_not_a_knowledge_base_is_named(tmp_path, capsys):
     sqlite3.connect(other / "kb.sqlite").execute("CREATE TABLE t (x)").connection.close()
     with pytest.raises(KnowledgeBaseError, match="not a knowledge base"):
         KnowledgeBase(other, create=True)
-    assert main(["kb", "verify", str(tmp_path / "missing")]) == 2
+    assert main(["kb", "verify", str(tmp_path / "missing")]) == 1  # a runtime failure, not a usage error
     assert "not a knowledge base" in capsys.readouterr().err
 
 
