@@ -31,19 +31,23 @@ _released = True  # whether the last fork of this process released the OpenMP th
 _installed = False
 
 
+def _libgomp_paths() -> list[str]:
+    """Paths of the GNU OpenMP runtimes loaded in this process (none without /proc: not Linux)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            fields = [line.split(None, 5) for line in maps if "libgomp" in line]
+    except OSError:
+        return []
+    return sorted({f[5].strip() for f in fields if len(f) == 6 and f[5].startswith("/")})
+
+
 def _find_pause() -> Any:
-    """libgomp's ``omp_pause_resource_all`` when libgomp is loaded in this process, else None."""
+    """libgomp's ``omp_pause_resource_all``; None when libgomp is loaded without it; False when not loaded."""
     global _pause
     if _pause is not None:
         return _pause
-    try:
-        with open("/proc/self/maps") as maps:
-            paths = {
-                line.split(None, 5)[5].strip() for line in maps if "libgomp" in line and line.count(" ") >= 5
-            }
-    except OSError:  # no /proc: not Linux, where fork is not the default start method
-        return None
-    for path in sorted(p for p in paths if p.startswith("/")):
+    paths = _libgomp_paths()
+    for path in paths:
         try:
             fn = ctypes.CDLL(path).omp_pause_resource_all
         except (OSError, AttributeError):
@@ -51,18 +55,21 @@ def _find_pause() -> Any:
         fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
         _pause = fn
         return fn
-    return None
+    return None if paths else False
 
 
 def release_openmp_threads() -> bool:
-    """Stop this thread's OpenMP pool so that a fork cannot inherit it; True when none is left.
+    """Stop this thread's GNU OpenMP pool so that a fork cannot inherit it; True when none is left.
 
-    True also when torch is not imported (no pool to release). The pool starts
-    again at the next parallel region, with the same thread count.
+    True also when torch is not imported or runs on another OpenMP runtime
+    (LLVM's and Intel's handle fork themselves). The pool starts again at the
+    next parallel region, with the same thread count.
     """
     if "torch" not in sys.modules:
         return True
     pause = _find_pause()
+    if pause is False:
+        return True
     return pause is not None and pause(OMP_PAUSE_HARD) == 0
 
 

@@ -121,3 +121,13 @@ def test_a_child_whose_parent_could_not_release_the_pool_runs_torch_at_one_threa
     finally:
         os.close(read)
         torch.set_num_threads(1)
+
+
+def test_this_torch_runs_on_libgomp_and_its_pool_can_be_released():
+    import torch
+
+    from lcd_env import forking
+
+    assert torch.__config__.parallel_info().find("OpenMP") >= 0
+    assert forking._libgomp_paths() and forking._find_pause() not in (None, False)
+    assert forking.release_openmp_threads()
