@@ -171,6 +171,8 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
       ``"1"``, ``"2"``, ``"mixed"`` or ``"alternate"``.
     - ``seen_test``: also test on a held-out placement of the learnt group at
       the episode's end (``info["test_seen_f_score"]`` ...): forgetting shows there.
+    - ``validation_drives``: validation drives pooled into the rewards' score
+      (default 1; simulator only), fresh placements of the learnt group.
 
     ## Version History
 
@@ -207,6 +209,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         schedule: str = "retrain",
         seen_test: bool = False,
         protocol: str = "v0",
+        validation_drives: int = 1,
     ) -> None:
         if budget not in BUDGETS:
             raise ValueError(f"unknown budget {budget!r}; valid: {', '.join(BUDGETS)}")
@@ -219,7 +222,18 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise ValueError(f"unknown schedule {schedule!r}; valid: {', '.join(SCHEDULES)}")
         if not isinstance(seen_test, bool):
             raise ValueError(f"seen_test must be a bool, got {seen_test!r}")
+        if (
+            not isinstance(validation_drives, int)
+            or isinstance(validation_drives, bool)
+            or validation_drives < 1
+        ):
+            raise ValueError(f"validation_drives must be an int >= 1, got {validation_drives!r}")
+        if dataset is not None and validation_drives > 1:
+            raise ValueError(
+                f"validation_drives={validation_drives} needs the simulator: a folder dataset has one validation drive"
+            )
         self.reward_score, self.schedule, self.seen_test = reward_score, schedule, seen_test
+        self.validation_drives = validation_drives
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
         self.workspace = self._check_workspace(workspace)
@@ -366,7 +380,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             else:
                 with Workspace(kind, seed=seed, preset=self.preset) as ws:
                     ds = ws.dataset(group, extra_rounds=self.rounds - 1, extra_groups=self.schedule,
-                                    seen_test=self.seen_test)  # fmt: skip
+                                    seen_test=self.seen_test, validation_drives=self.validation_drives)  # fmt: skip
             self._dataset, self._dataset_key = ds, key
         assert self._dataset is not None
         return self._dataset

@@ -120,6 +120,8 @@ class Dataset:
     on its own drive) gives rewards, ``test`` (the named group) is held out.
     ``extra`` rounds serve many-generation lifelong runs. ``test_seen`` (optional)
     is a held-out placement of the retrain group: a second test, of what was learnt.
+    ``validation_extra`` (optional) are further validation drives, pooled with
+    ``validation`` into one validation score.
     """
 
     name: str
@@ -130,6 +132,12 @@ class Dataset:
     test: Round
     extra: tuple[Round, ...] = ()
     test_seen: Round | None = None
+    validation_extra: tuple[Round, ...] = ()
+
+    @property
+    def validations(self) -> tuple[Round, ...]:
+        """Every validation drive: ``validation``, then ``validation_extra``."""
+        return (self.validation, *self.validation_extra)
 
     def rounds(self) -> dict[str, Round]:
         """Every round by its name (roles, extras and the seen-group test together)."""
@@ -137,6 +145,7 @@ class Dataset:
         out.update({r.name: r for r in self.extra})
         if self.test_seen is not None:
             out[self.test_seen.name] = self.test_seen
+        out.update({r.name: r for r in self.validation_extra})
         return out
 
     def reference_frame(self, frame: Frame) -> Frame:

@@ -30,6 +30,7 @@ import numpy as np
 
 from lcd.atomic import write_text_atomic
 from lcd.candidates import CandidateTruth, to_prior
+from lcd.data.pairs import PairBatch
 from lcd.data.types import Dataset
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import config_hash, detector_config
@@ -159,6 +160,11 @@ class LifelongRun:
             "seed": self.seed,
             "lifelong": self.cfg.to_dict(),
             "detector": config_hash(self.det_cfg),
+            **(
+                {"validation": [r.name for r in self.dataset.validations]}
+                if self.dataset.validation_extra
+                else {}
+            ),
         }
 
     def _check_run_file(self) -> None:
@@ -380,7 +386,7 @@ class LifelongRun:
             self.filter = previous_filter  # the generation did not happen
             raise
         self.model, self._model_generation = trained[0], g
-        held = {self.dataset.validation.name, self.dataset.test.name}
+        held = {self.dataset.test.name, *(r.name for r in self.dataset.validations)}
         if self.dataset.test_seen is not None:
             held.add(self.dataset.test_seen.name)
         if obs.round_name not in held:
@@ -452,6 +458,22 @@ class LifelongRun:
         prob = predict(self.model, a.pairs.ref, a.pairs.live, ref_cache=self._ref_maps)
         return score_probabilities(prob, a, self.cfg.threshold)
 
+    def evaluate_validation(self) -> Scores:
+        """The current detector on every validation drive, pooled over their pixels."""
+        rounds = self.dataset.validations
+        if len(rounds) == 1:
+            return self.evaluate(rounds[0].name)
+        aligned = [self.aligned(r.name) for r in rounds]
+        prob = np.concatenate([predict(self.model, a.pairs.ref, a.pairs.live, ref_cache=self._ref_maps)
+                               for a in aligned])  # fmt: skip
+        pooled = AlignedRound(
+            "+".join(a.name for a in aligned),
+            PairBatch.concat([a.pairs for a in aligned]),
+            tuple(x for a in aligned for x in a.alignments),
+            all(a.labelled for a in aligned),
+        )
+        return score_probabilities(prob, pooled, self.cfg.threshold)
+
     def _score_seen(self) -> Scores | None:
         seen = self.dataset.test_seen
         return self.evaluate(seen.name) if self.evaluate_test and seen is not None else None
@@ -465,7 +487,7 @@ class LifelongRun:
             generation=g,
             round_name=round_name,
             policy=policy,
-            validation=self.evaluate(self.dataset.validation.name),
+            validation=self.evaluate_validation(),
             test=self.evaluate(self.dataset.test.name) if self.evaluate_test else None,
             candidates=int(note.get("candidates", 0)),
             admitted=added["detected"] if g > 1 else 0,

@@ -6,7 +6,8 @@ any process, with byte-identical results:
 
 - ``reference``: no small objects; its frames are the reference frames.
 - ``group1`` / ``group2``: objects of one group (the paper's live rounds).
-- ``val_group1`` / ``val_group2``: a fresh placement of that group on its own drive.
+- ``val_group1`` / ``val_group2``: a fresh placement of that group on its own drive;
+  ``val_group1_2``, ``val_group1_3`` ...: further validation drives of that group.
 - ``seen_group1`` / ``seen_group2``: another fresh placement of that group, a
   test drive of the group the robot learnt from (forgetting shows there).
 - ``extra_007_g1``, ``extra_008_g12`` ...: further rounds for long lifelong
@@ -46,6 +47,7 @@ preset. Rebuilding the static world (15-45 ms) bounds that memory; the frames
 do not change (tests/lcd/sim/test_world_rebuild.py).
 """
 _EXTRA = re.compile(r"^extra_(\d{3,})_g(1|2|12)$")
+_VALIDATION = re.compile(r"^val_group(1|2)_([2-9]|[1-9]\d+)$")
 _FIXED = {"reference": (), "group1": (1,), "group2": (2,), "val_group1": (1,), "val_group2": (2,),
           "seen_group1": (1,), "seen_group2": (2,)}  # fmt: skip
 
@@ -58,10 +60,14 @@ def round_groups(name: str) -> tuple[int, ...]:
     """The object groups of round ``name`` (see the module docstring for valid names)."""
     if name in _FIXED:
         return _FIXED[name]
+    v = _VALIDATION.match(name)
+    if v is not None:
+        return (int(v.group(1)),)
     m = _EXTRA.match(name)
     if m is None:
         raise ValueError(
-            f"invalid round name {name!r}; valid: {', '.join(_FIXED)} or extra_NNN_g1|g2|g12 (e.g. extra_000_g12)"
+            f"invalid round name {name!r}; valid: {', '.join(_FIXED)}, val_group1|2_K (K >= 2) "
+            "or extra_NNN_g1|g2|g12 (e.g. extra_000_g12)"
         )
     return tuple(int(c) for c in m.group(2))
 
@@ -195,6 +201,7 @@ class Workspace:
         extra_groups: str = "retrain",
         progress: bool = False,
         seen_test: bool = False,
+        validation_drives: int = 1,
     ) -> Dataset:
         """The paper's dataset ``<code>-<test_group>``: reference, retrain (other group), validation, test.
 
@@ -202,8 +209,16 @@ class Workspace:
         is "retrain" (the retraining group, so the test group stays unseen: the
         default), or "1", "2", "mixed", "alternate" as in ``extra_round_names``.
         ``seen_test`` adds ``seen_group<other>``, a held-out placement of the
-        retraining group (``Dataset.test_seen``).
+        retraining group (``Dataset.test_seen``). ``validation_drives`` > 1 adds
+        ``val_group<other>_2`` ... (``Dataset.validation_extra``), fresh placements
+        of the retraining group that validation pools with ``val_group<other>``.
         """
+        if (
+            not isinstance(validation_drives, int)
+            or isinstance(validation_drives, bool)
+            or validation_drives < 1
+        ):
+            raise ValueError(f"validation_drives must be an int >= 1, got {validation_drives!r}")
         if test_group not in (1, 2):
             raise ValueError(f"test_group must be 1 or 2, got {test_group!r}")
         other = 3 - test_group
@@ -215,6 +230,9 @@ class Workspace:
         }
         extra = tuple(self.drive(n, progress) for n in extra_round_names(extra_rounds, extra_groups))
         seen = self.drive(f"seen_group{other}", progress) if seen_test else None
+        more_val = tuple(
+            self.drive(f"val_group{other}_{k}", progress) for k in range(2, validation_drives + 1)
+        )
         return Dataset(
             name=f"{self.code}-{test_group}",
             workspace=self.kind,
@@ -224,6 +242,7 @@ class Workspace:
             test=rounds[f"group{test_group}"],
             extra=extra,
             test_seen=seen,
+            validation_extra=more_val,
         )
 
     def close(self) -> None:

@@ -1,5 +1,6 @@
 """The lifelong protocol's retraining options: rejection that teaches, balanced batches, the retraining salt."""
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -171,3 +172,28 @@ def test_retraining_refuses_an_index_of_the_wrong_shape_or_range():
         retrain_decoder(model, cfg, pairs, 0, progress=False, index=np.zeros((3, cfg.batch_size), np.int64))
     with pytest.raises(ValueError, match="outside"):
         retrain_decoder(model, cfg, pairs, 0, progress=False, index=np.ones((2, cfg.batch_size), np.int64))
+
+
+def test_several_validation_drives_are_pooled_into_one_score(dataset, cache, tmp_path):
+    from lcd.metrics import average_precision, pooled_scores
+
+    with Workspace("living_room", seed=0, preset="tiny") as ws:
+        two = ws.dataset(test_group=1, validation_drives=2)
+        with pytest.raises(ValueError, match="validation_drives must be an int >= 1"):
+            ws.dataset(test_group=1, validation_drives=0)
+    assert [r.name for r in two.validations] == ["val_group2", "val_group2_2"]
+    assert two.validation_extra[0].groups == (2,) and "val_group2_2" in two.rounds()
+    assert two.validation.frames[0].rgb.tobytes() == dataset.validation.frames[0].rgb.tobytes()
+    with LifelongRun(tmp_path, two, NEGATIVE, seed=0, cache_dir=cache) as run:
+        got = run.results[-1].validation
+        a, b = run.aligned("val_group2"), run.aligned("val_group2_2")
+        from lcd.detect.train import predict
+
+        prob = np.concatenate([predict(run.model, x.pairs.ref, x.pairs.live) for x in (a, b)])
+        change = np.concatenate([a.pairs.change, b.pairs.change])
+        valid = np.concatenate([a.pairs.valid, b.pairs.valid])
+        want = pooled_scores(prob > NEGATIVE.threshold, change, valid)
+        assert got.f_score == pytest.approx(want.f_score)
+        assert got.average_precision == pytest.approx(average_precision(prob, change, valid))
+    ident = json.loads((tmp_path / "run.json").read_text())
+    assert ident["validation"] == ["val_group2", "val_group2_2"]

@@ -40,6 +40,8 @@ def test_v1_ids_carry_the_lifelong_protocol():
     ("kwargs", "message"),
     [
         ({"protocol": "v2"}, "unknown protocol 'v2'; valid: v0, v1"),
+        ({"validation_drives": 0}, "validation_drives must be an int >= 1"),
+        ({"validation_drives": 2, "dataset": "recordings"}, "a folder dataset has one validation drive"),
         ({"reward_score": "iou"}, "unknown reward_score 'iou'; valid: f, ap"),
         ({"schedule": "other"}, "unknown schedule 'other'; valid: retrain, 1, 2, mixed, alternate"),
         ({"seen_test": 1}, "seen_test must be a bool"),
