@@ -89,8 +89,20 @@ def _only_new_checks(problems: tuple[str, ...]) -> bool:
     return bool(problems) and all(p.startswith("schema:") or "digest" in p for p in problems)
 
 
-def kb_flip_outcome(root: Path, data: bytes, i: int, before: list[Any]) -> tuple[str, bool]:
-    """(outcome, flagged only by the digest and schema checks) of flipping byte ``i`` of kb.sqlite."""
+def _reads_differently(root: Path, before: list[Any]) -> bool:
+    try:
+        after = read_all(root)
+    except Exception:  # noqa: BLE001 (refused or crashed: not what was stored either way)
+        return True
+    return len(after) != len(before) or not all(map(entries_equal, after, before))
+
+
+def kb_flip_outcome(root: Path, data: bytes, i: int, before: list[Any]) -> tuple[str, str]:
+    """(outcome, detail) of flipping byte ``i`` of kb.sqlite.
+
+    detail, for a flip flagged only by the digest and schema checks: "new-read" when what
+    is read changed (silent without those checks), "new-same" when it did not; else "".
+    """
     flipped = bytearray(data)
     flipped[i] ^= FLIP
     (root / "kb.sqlite").write_bytes(bytes(flipped))
@@ -99,20 +111,21 @@ def kb_flip_outcome(root: Path, data: bytes, i: int, before: list[Any]) -> tuple
     try:
         report = verify(root)
     except KnowledgeBaseError:
-        return "refused", False
+        return "refused", ""
     except Exception:  # noqa: BLE001 (a reader must never crash: counted, reported)
-        return "crashed", False
+        return "crashed", ""
     if not report.ok:
-        new_only = _only_new_checks(report.database) and report.problems == len(report.database)
-        return "flagged", new_only
+        if not (_only_new_checks(report.database) and report.problems == len(report.database)):
+            return "flagged", ""
+        return "flagged", "new-read" if _reads_differently(root, before) else "new-same"
     try:
         after = read_all(root)
     except KnowledgeBaseError:
-        return "silent", False  # verify passed, reading fails
+        return "silent", ""  # verify passed, reading fails
     except Exception:  # noqa: BLE001
-        return "crashed", False
+        return "crashed", ""
     same = len(after) == len(before) and all(map(entries_equal, after, before))
-    return ("harmless" if same else "silent"), False
+    return ("harmless" if same else "silent"), ""
 
 
 def sweep_kb(stride: int = 1) -> dict[str, Any]:
@@ -124,13 +137,15 @@ def sweep_kb(stride: int = 1) -> dict[str, Any]:
         counts: Counter[str] = Counter()
         findings: list[int] = []
         for i in range(0, len(data), stride):
-            outcome, new_only = kb_flip_outcome(root, data, i, before)
+            outcome, detail = kb_flip_outcome(root, data, i, before)
             counts[outcome] += 1
-            counts["flagged_only_by_digest_or_schema"] += new_only
+            counts[detail] += bool(detail)
             if outcome in ("silent", "crashed"):
                 findings.append(i)
     return {"bytes": len(data), "flips": sum(counts[k] for k in KB_OUTCOMES), "stride": stride,
-            **{k: counts[k] for k in (*KB_OUTCOMES, "flagged_only_by_digest_or_schema")},
+            **{k: counts[k] for k in KB_OUTCOMES},
+            "flagged_only_by_digest_or_schema": counts["new-read"] + counts["new-same"],
+            "of_which_changed_what_is_read": counts["new-read"],
             "finding_bytes": findings}  # fmt: skip
 
 
@@ -202,7 +217,8 @@ def print_kb(r: dict[str, Any]) -> None:
     )
     print(f"  refused on opening (KnowledgeBaseError)  {r['refused']}")
     print(f"  flagged by verify                        {r['flagged']} "
-          f"({r['flagged_only_by_digest_or_schema']} only by the row-digest and schema checks)")  # fmt: skip
+          f"({r['flagged_only_by_digest_or_schema']} only by the row-digest and schema checks, "
+          f"{r['of_which_changed_what_is_read']} of them changing what is read)")  # fmt: skip
     print(f"  changed nothing that is read             {r['harmless']}")
     print(f"  changed what is read, verify passed      {r['silent']}")
     print(f"  crashed a reader or verify               {r['crashed']}")
