@@ -10,5 +10,6 @@ import multiprocessing
 # child imports them afresh (measured: the default kill sweep 177 s instead of 71 s after
 # tests/agents/test_backends.py's process pool had started the server). Modules that cannot be
 # imported there are skipped by the server.
-PRELOAD = ["__main__", "torch", "torch._dynamo", "lcd.lifelong", "lcd.sim", "crashrun"]  # as crashrun.forkserver
+# the list of crashrun.forkserver
+PRELOAD = ["__main__", "torch", "torch._dynamo", "lcd.lifelong", "lcd.sim", "crashrun"]
 multiprocessing.set_forkserver_preload(PRELOAD)
