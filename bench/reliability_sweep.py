@@ -1,7 +1,8 @@
-"""The byte-flip sweeps of docs/reliability.md: every figure of its knowledge-base and checkpoint tables.
+"""The sweeps of docs/reliability.md: its knowledge-base and checkpoint flips and its COCO clipping figure.
 
     python bench/reliability_sweep.py kb            # every byte of a two-generation knowledge base (minutes)
     python bench/reliability_sweep.py checkpoint    # 401 flips over a tiny checkpoint, format 2 and format 1
+    python bench/reliability_sweep.py coco          # 200 COCO polygons far outside the image, clipped
     python bench/reliability_sweep.py all --json OUT.json
 
 A flip is ``byte ^ FLIP`` at one position of a pristine copy. Knowledge base:
@@ -199,6 +200,40 @@ def sweep_checkpoint(fmt: int, model: Any | None = None) -> dict[str, Any]:
             **{k: counts[k] for k in CHECKPOINT_OUTCOMES}}  # fmt: skip
 
 
+# -- COCO polygons far outside the image ---------------------------------------------------------------
+COCO_H, COCO_W = 40, 60  # the image of tests/reliability/test_malformed_coco.py
+COCO_POLYGONS = 200
+
+
+def sweep_coco() -> dict[str, Any]:
+    """Random polygons up to 20 image sizes out: mask pixels that clipping changes against pycocotools alone.
+
+    The polygons are those of ``test_polygons_near_the_image_are_not_touched_and_far_ones_barely_move``
+    (the same generator, seed and draws).
+    """
+    from pycocotools import mask as mask_utils
+
+    from lcd.priors.coco_geometry import clip_polygon
+
+    def raster(polys: list[list[float]]) -> np.ndarray:
+        rles = mask_utils.frPyObjects(polys, COCO_H, COCO_W)
+        return mask_utils.decode(mask_utils.merge(rles)).astype(bool)
+
+    h, w = COCO_H, COCO_W
+    rng = np.random.default_rng(0)
+    rng.uniform([-40, -40], [w + 40, h + 40], (8, 2))  # the test's polygon near the image comes first
+    changed = []
+    for _ in range(COCO_POLYGONS):
+        poly = (
+            rng.uniform([-20 * w, -20 * h], [21 * w, 21 * h], (int(rng.integers(3, 7)), 2)).ravel().tolist()
+        )
+        clipped = clip_polygon(poly, h, w)
+        got = raster([clipped]) if clipped else np.zeros((h, w), bool)
+        changed.append(int((got != raster([poly])).sum()))
+    return {"polygons": COCO_POLYGONS, "pixels": h * w, "worst": max(changed),
+            "changed_polygons": sum(c > 0 for c in changed)}  # fmt: skip
+
+
 # -- the report -----------------------------------------------------------------------------------------
 def _commit() -> str:
     try:
@@ -231,9 +266,14 @@ def print_checkpoint(r: dict[str, Any]) -> None:
           f"exact weights {r['exact']}, other weights {r['other']}, crashed {r['crashed']}")  # fmt: skip
 
 
+def print_coco(r: dict[str, Any]) -> None:
+    print(f"coco: {r['polygons']} random polygons up to 20 image sizes out: clipping changed at most "
+          f"{r['worst']} of {r['pixels']} mask pixels, {r['changed_polygons']} polygons at all")  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("what", choices=("kb", "checkpoint", "all"))
+    parser.add_argument("what", choices=("kb", "checkpoint", "coco", "all"))
     parser.add_argument("--stride", type=int, default=1, help="flip every N-th byte of the knowledge base")
     parser.add_argument("--json", default=None, help="also write the figures as JSON")
     args = parser.parse_args(argv)
@@ -247,6 +287,8 @@ def main(argv: list[str] | None = None) -> int:
         steps += [
             (f"checkpoint_v{f}", lambda f=f: sweep_checkpoint(f, model), print_checkpoint) for f in (1, 2)
         ]
+    if args.what in ("coco", "all"):
+        steps.append(("coco", sweep_coco, print_coco))
     if args.what in ("kb", "all"):
         steps.append(("kb", lambda: sweep_kb(args.stride), print_kb))
     for name, run, show in steps:

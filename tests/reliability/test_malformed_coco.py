@@ -159,7 +159,8 @@ def test_polygons_near_the_image_are_not_touched_and_far_ones_barely_move():
         clipped = clip_polygon(poly, H, W)
         got = _raster([clipped]) if clipped else np.zeros((H, W), bool)
         worst = max(worst, int((got != want).sum()))
-    assert worst <= 2 * (H + W) // 10, worst  # rounding along an edge, never a different shape
+    # `python bench/reliability_sweep.py coco` (docs/reliability.md): at most 5 pixels for these polygons
+    assert worst <= 2 * 5, worst  # rounding along an edge, never a different shape
 
 
 @pytest.mark.parametrize("name", ["../outside.png", "/etc/hostname", "sub/../../outside.png", "link.png"])
