@@ -59,7 +59,9 @@ def test_bad_constructor_arguments_name_the_valid_ones(kwargs, message):
 
 
 def test_gymnasium_check_env(tiny_kwargs):
-    env = gym.make("LCD-Tiny-v0", render_mode="rgb_array", **tiny_kwargs)
+    # one drive per episode: the checker resets 13 times, and a reset simulates every drive of the
+    # episode (two-drive episodes: test_same_seed_same_actions_same_episode, test_sb3_check_env)
+    env = gym.make("LCD-Tiny-v0", render_mode="rgb_array", rounds=1, **tiny_kwargs)
     gym_check_env(env.unwrapped, skip_render_check=False)
     env.close()
 
