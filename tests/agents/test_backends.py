@@ -87,7 +87,8 @@ def test_provenance_names_the_learned_model_file_a_seed_uses(tmp_path):
         fold.mkdir()
         (fold / "model.pt").write_bytes(b"weights %d" % k)
         (fold / "model.json").write_text(json.dumps(
-            {"format": "lcd.agent/1", "agent": "reinforce", "model_file": "model.pt", "train_seeds": train}))
+            {"format": "lcd.agent/1", "agent": "reinforce", "model_file": "model.pt", "env_id": "LCD-v0",
+             "train_seeds": train}))
     kw = {"id": "LCD-v0", "cache_dir": "a", "rounds": 1}
     p0 = provenance(EpisodeSpec(str(tmp_path), "LR-1", 0), kw, 1)
     p1 = provenance(EpisodeSpec(str(tmp_path), "LR-1", 1), {**kw, "cache_dir": "b"}, 1)
