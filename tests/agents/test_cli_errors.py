@@ -94,7 +94,7 @@ def test_lcd_train_flags_parse_optional_fields_and_refuse_types_without_a_parser
         """a type without a parser"""
 
     parser = argparse.ArgumentParser()
-    add_train_arguments(parser, (WithOptionals,))  # was a KeyError for every type outside a fixed table
+    add_train_arguments(parser, (WithOptionals,))  # no KeyError for a type outside a fixed table
     ns = parser.parse_args(["--agent", "reinforce", "--clip", "0.25", "--warm", "--names", "a"])
     types = {f.name: str(f.type) for f in dataclasses.fields(WithOptionals)}
     assert _parse(types["clip"], ns.clip) == 0.25 and ns.warm is True
