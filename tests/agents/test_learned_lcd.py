@@ -44,10 +44,11 @@ def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, ca
     assert len(res.episode_returns) == 2  # 4 steps of 2-drive episodes
     assert (tmp_path / "eval" / "evaluations.npz").is_file() and (tmp_path / "checkpoints").is_dir()
     rc = main(["run", "--agent", str(tmp_path), "--preset", "tiny", "--workspace", "living_room",
-               "--seed", str(EVAL_SEED), "--cache", gen1_cache])  # fmt: skip
+               "--seed", str(EVAL_SEED), "--rounds", "1", "--cache", gen1_cache])  # fmt: skip
     captured = capsys.readouterr()
     assert rc == 0 and "ppo-set on LR-" in captured.out and "warning" not in captured.err
-    rc = main(["run", "--agent", str(tmp_path), "--preset", "tiny", "--seed", "0", "--cache", gen1_cache])
+    rc = main(["run", "--agent", str(tmp_path), "--preset", "tiny", "--seed", "0", "--rounds", "1",
+               "--cache", gen1_cache])  # fmt: skip
     assert rc == 0 and "trained on episode seeds [0, 1]" in capsys.readouterr().err  # warned, not refused
     # the comparison refuses it on its training seeds and runs it on held-out ones
     from agents.compare import EpisodeSpec, run_specs
@@ -87,19 +88,20 @@ def test_pool_seeds_repeat_replays_the_episode_and_keeps_the_draws(gen1_cache):
     try:
         with pytest.raises(RuntimeError, match="nothing to repeat"):
             env.reset(options={"repeat": True})
-        obs, info = env.reset(seed=3)
+        # draw seed 54: the replayed episode in the convenience store (seed 0), the next three draws in
+        # the living room (seeds 1, 1, 0; groups 1, 2, 1), rooms whose generation 1 the other tests cache
+        obs, info = env.reset(seed=54)
         again, info2 = env.reset(options={"repeat": True})
         assert (info2["dataset"], info2["seed"]) == (info["dataset"], info["seed"])
         for key in obs:
             assert (obs[key] == again[key]).all(), key
-        plain.reset(seed=3)
+        plain.reset(seed=54)
         for _ in range(3):  # the replay left the draw of the next episodes where it was
             assert env.reset()[1]["dataset"] == plain.reset()[1]["dataset"]
             assert env.unwrapped.episode_seed == plain.unwrapped.episode_seed
     finally:
         env.close()
         plain.close()
-
 
 
 def test_imitation_on_lcd_tiny_collects_one_drive_per_room_and_names_what_it_lacks(gen1_cache, tmp_path):
