@@ -72,11 +72,25 @@ def _set_threads(threads: int) -> None:
     cv2.setNumThreads(threads)
 
 
+def quiet_v0_notice() -> None:
+    """Silence Gymnasium's "LCD-v0 is out of date" notice: the runner names its protocol on purpose.
+
+    Gymnasium puts its own filter first when imported, so this one goes in after it.
+    """
+    import warnings
+
+    import gymnasium  # noqa: F401
+
+    warnings.filterwarnings("ignore", message=r".*The environment LCD-(Tiny-|Fast-)?v0 is out of date")
+
+
 def _make_env(dataset: str, env_kwargs: dict[str, Any]) -> Any:
     import gymnasium as gym
 
     import lcd_env  # noqa: F401  (registers the ids)
     from lcd.experiments.datasets import parse_datasets
+
+    quiet_v0_notice()
 
     ((kind, test_group),) = parse_datasets([dataset])
     kwargs = {k: v for k, v in env_kwargs.items() if k != "id"}

@@ -133,10 +133,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import lcd_env  # noqa: F401  (registers the ids)
+    from agents.backends import quiet_v0_notice
     from agents.baselines import make_baseline
     from agents.episode import episode_table, run_episode
 
     env_id = _env_id(args.preset, args.protocol)
+    quiet_v0_notice()
     if args.workspace != "random":
         _flag("--workspace", check_workspace_kind, args.workspace)
     _check_agent("--agent", args.agent)
