@@ -45,9 +45,10 @@ from lcd.lifelong import (
     noisy_oracle_policy,
     oracle_policy,
     paper_policy,
+    touch_oracle_policy,
 )
 
-POLICIES = ("paper", "oracle", "anti-oracle", "none", "noisy-oracle:P")  # P: the share of bits flipped
+POLICIES = ("paper", "oracle", "oracle-touch", "anti-oracle", "none", "noisy-oracle:P")  # P: the share of bits flipped
 DEFAULT_VARIANTS = {
     "v0": {},
     "negative": {"rejected": "negative"},
@@ -82,6 +83,8 @@ def _policy(name: str, run: LifelongRun) -> AdmissionPolicy:
         return oracle_policy(run.truth)
     if name == "anti-oracle":
         return anti_oracle_policy(run.truth)
+    if name == "oracle-touch":
+        return touch_oracle_policy(run.truth)
     if name.startswith("noisy-oracle:"):
         return noisy_oracle_policy(run.truth, float(name.partition(":")[2]), run.seed)
     return admit_none

@@ -17,6 +17,7 @@ from lcd.lifelong.policy import (
     oracle_policy,
     paper_policy,
     paper_policy_without_filter,
+    touch_oracle_policy,
 )
 from lcd.lifelong.run import GenerationResult, LifelongRun
 
@@ -35,4 +36,5 @@ __all__ = [
     "oracle_policy",
     "paper_policy",
     "paper_policy_without_filter",
+    "touch_oracle_policy",
 ]

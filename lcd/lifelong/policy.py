@@ -105,3 +105,21 @@ def noisy_oracle_policy(
         return Admission(bits, filter_generic, f"noisy-oracle:{p:g}")
 
     return policy
+
+
+def touch_oracle_policy(
+    truth_of: Callable[[Observation], list[CandidateTruth]], filter_generic: bool = True
+) -> AdmissionPolicy:
+    """Admit every candidate that touches real change, reject only pure false alarms (analysis only).
+
+    :func:`oracle_policy` calls a candidate real when most of its pixels are
+    change; a blob around an object with more background than object is then
+    rejected, which under ``rejected="negative"`` teaches the object as not
+    change. This control keeps every candidate with any true pixel.
+    """
+
+    def policy(obs: Observation, ctx: PolicyContext) -> Admission:
+        truths = truth_of(obs)
+        return Admission(np.array([t.precision > 0.0 for t in truths], bool), filter_generic, "oracle-touch")
+
+    return policy
