@@ -133,6 +133,24 @@ class AntiOracleAgent(OracleAgent):
         return _action(~truth & _valid(observation), self.filter_generic)
 
 
+class TouchOracleAgent(OracleAgent):
+    """Admit every candidate with a true pixel; reject only the pure false alarms.
+
+    ``oracle`` calls a candidate real when most of its pixels are change, so
+    it rejects a blob around an object with more background than object; under
+    ``LCD-v1``'s rejection as not-change that teaches the object as background.
+    This control reads ``env.unwrapped.candidate_overlap()`` (evaluation only).
+    """
+
+    def __init__(self, env: gym.Env[Any, Any], filter_generic: bool = True) -> None:
+        super().__init__(env, filter_generic)
+        self.name = "oracle-touch"
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        overlap = np.asarray(self.env.unwrapped.candidate_overlap(), float)  # type: ignore[attr-defined]
+        return _action((overlap > 0.0) & _valid(observation), self.filter_generic)
+
+
 class NoisyOracleAgent(OracleAgent):
     """The oracle's admission with a share ``p`` of the valid slots flipped: admission precision as a dose.
 
@@ -168,9 +186,17 @@ class NoisyOracleAgent(OracleAgent):
 # How far `noise-floor` moves LifelongConfig.retrain_seed (0 there: the usual retraining streams).
 NOISE_FLOOR_SALT = 1
 
-BASELINES = ("paper", "paper-no-filter", "generic-only", "random", "confidence", "oracle", "anti-oracle",
-             "noisy-oracle", "noise-floor")  # fmt: skip
-_NO_PARAMETER = ("paper", "paper-no-filter", "generic-only", "oracle", "anti-oracle", "noise-floor")
+BASELINES = ("paper", "paper-no-filter", "generic-only", "random", "confidence", "oracle", "oracle-touch",
+             "anti-oracle", "noisy-oracle", "noise-floor")  # fmt: skip
+_NO_PARAMETER = (
+    "paper",
+    "paper-no-filter",
+    "generic-only",
+    "oracle",
+    "oracle-touch",
+    "anti-oracle",
+    "noise-floor",
+)
 
 
 def episode_env_kwargs(spec: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -201,7 +227,7 @@ def make_baseline(spec: str, env: gym.Env[Any, Any] | None = None) -> Agent:
     """An agent from its name, with an optional parameter: ``"random:0.3"``, ``"noisy-oracle:0.2"``.
 
     Names: paper (admit all, filter), paper-no-filter, generic-only (admit
-    nothing), random[:p], confidence[:portion], oracle, anti-oracle,
+    nothing), random[:p], confidence[:portion], oracle, oracle-touch, anti-oracle,
     noisy-oracle:p (the last three need ``env``), noise-floor (the paper's
     policy; its episodes run under :func:`episode_env_kwargs`).
     """
@@ -226,6 +252,8 @@ def make_baseline(spec: str, env: gym.Env[Any, Any] | None = None) -> Agent:
         return OracleAgent(_needs_env(name, env))
     if name == "anti-oracle":
         return AntiOracleAgent(_needs_env(name, env))
+    if name == "oracle-touch":
+        return TouchOracleAgent(_needs_env(name, env))
     if name == "noisy-oracle":
         if value is None:
             raise ValueError(

@@ -521,6 +521,19 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         out[: len(self._slots)] = [truths[i].is_real for i in self._slots]
         return out
 
+    def candidate_overlap(self) -> np.ndarray:
+        """(max_candidates,) float32: per slot, the share of the candidate's pixels on real change.
+
+        Ground truth, for evaluation only (controls such as ``oracle-touch``);
+        zero on padded slots. Raises as :meth:`candidate_truth` does.
+        """
+        if self._run is None or self._obs is None:
+            raise RuntimeError("LCD env: no drive is observed (call reset(), or the episode has ended)")
+        truths = self._run.truth(self._obs)
+        out = np.zeros(self.max_candidates, np.float32)
+        out[: len(self._slots)] = [truths[i].precision for i in self._slots]
+        return out
+
     @property
     def run(self) -> LifelongRun | None:
         """The episode's lifelong run (knowledge base, detector, results), None before reset."""

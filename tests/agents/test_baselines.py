@@ -36,6 +36,8 @@ def test_every_baseline_acts_as_documented(env):
     valid = obs["valid"] > 0
     assert valid.sum() > 2, "the tiny room should give a few candidates"
     truth = env.unwrapped.candidate_truth()
+    overlap = env.unwrapped.candidate_overlap()
+    assert np.array_equal(truth, overlap >= 0.5) and not overlap[~valid].any()  # truth: most pixels real
     conf = confidence_column(obs["candidates"])
     for name in [b for b in BASELINES if b != "noisy-oracle"] + ["noisy-oracle:0.5"]:
         agent = make_baseline(name, env)
@@ -51,6 +53,7 @@ def test_every_baseline_acts_as_documented(env):
             "generic-only": (np.zeros_like(valid), False),
             "oracle": (truth & valid, True),
             "anti-oracle": (~truth & valid, True),
+            "oracle-touch": ((overlap > 0) & valid, True),
             "noise-floor": (valid, True),  # the paper's admissions; its env differs, not its action
         }
         if name in expected:
