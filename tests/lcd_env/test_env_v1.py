@@ -57,7 +57,7 @@ def test_bad_v1_arguments_name_the_valid_ones(kwargs, message):
 
 
 def test_v1_passes_the_gymnasium_and_sb3_checkers(v1_kwargs):
-    env = gym.make("LCD-Tiny-v1", **v1_kwargs)
+    env = gym.make("LCD-Tiny-v1", **{**v1_kwargs, "rounds": 1})  # one drive: the checkers reset often
     gym_check_env(env.unwrapped)
     sb3_check_env(env, warn=True)
     env.close()
