@@ -48,7 +48,14 @@ from lcd.lifelong import (
     touch_oracle_policy,
 )
 
-POLICIES = ("paper", "oracle", "oracle-touch", "anti-oracle", "none", "noisy-oracle:P")  # P: the share of bits flipped
+POLICIES = (
+    "paper",
+    "oracle",
+    "oracle-touch",
+    "anti-oracle",
+    "none",
+    "noisy-oracle:P",
+)  # P: the share of bits flipped
 DEFAULT_VARIANTS = {
     "v0": {},
     "negative": {"rejected": "negative"},
@@ -105,15 +112,21 @@ def _command() -> str:
 
 
 def _commit() -> str:
+    """HEAD, with "+dirty" when lcd/ differs from it (what the workers import is then not the commit)."""
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True)
-        return out.stdout.strip()
+        head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "lcd"], capture_output=True, text=True,
+                               check=True)  # fmt: skip
+        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
 
-def run_episode(ep: Episode, out: Path, cache: str | None) -> dict[str, Any]:
-    """Run (or resume) one episode and write its record; returns the record."""
+def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknown") -> dict[str, Any]:
+    """Run (or resume) one episode and write its record; returns the record.
+
+    ``commit``: the code's commit when the measurement started (workers import it then).
+    """
     import torch
 
     from lcd.sim import Workspace
@@ -139,7 +152,7 @@ def run_episode(ep: Episode, out: Path, cache: str | None) -> dict[str, Any]:
         "lifelong": cfg.to_dict(),
         "generations": gens,
         "seconds": round(time.time() - start, 1),
-        "commit": _commit(),
+        "commit": commit,
         "command": _command(),
     }
     path = out / "records" / f"{ep.name}.json"
@@ -247,7 +260,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     todo = [e for e in eps if not (args.out / "records" / f"{e.name}.json").exists()]
     print(f"{len(eps)} episodes, {len(todo)} to run", flush=True)
     with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
-        for rec in pool.map(run_episode, todo, [args.out] * len(todo), [args.cache] * len(todo)):
+        n, commit = len(todo), _commit()
+        for rec in pool.map(run_episode, todo, [args.out] * n, [args.cache] * n, [commit] * n):
             last = rec["generations"][-1]
             print(f"{rec['episode']}: test F {100 * last['test']['f_score']:.1f} "
                   f"AP {100 * last['test']['average_precision']:.1f} ({rec['seconds']:.0f} s)", flush=True)  # fmt: skip
