@@ -211,6 +211,46 @@ def summary(out: Path) -> str:
     return "\n".join(lines)
 
 
+def _final(rec: dict[str, Any], score: str, generation: int = -1) -> float:
+    return 100.0 * float(rec["generations"][generation]["test"][score])
+
+
+def _paired(recs: dict[Any, dict[str, Any]], units: list[Any], variant: str, policy: str, base: str,
+            score: str) -> str:  # fmt: skip
+    """``variant / policy`` minus ``base / paper`` over the units both hold: mean (per unit)."""
+    d = [_final(recs[(*u, variant, policy)], score) - _final(recs[(*u, base, "paper")], score)
+         for u in units if (*u, variant, policy) in recs]  # fmt: skip
+    return "-" if not d else f"{np.mean(d):+.1f} ({', '.join(f'{x:+.1f}' for x in d)})"
+
+
+def contrasts(out: Path, score: str = "average_precision") -> str:
+    """Per variant, paired over datasets: the paper's policy against generation 1, the anti-oracle,
+    each ground-truth control and its noise floor (variant ``<name>-salt1``, the paper's policy)."""
+    recs = {(r["dataset"], r["seed"], r["variant"], r["policy"]): r for r in _records(out)}
+    variants = sorted({k[2] for k in recs if not k[2].endswith("-salt1")})
+    lines = ["| variant | datasets | paper | paper - gen. 1 | paper - anti-oracle | oracle - paper | "
+             "oracle-touch - paper | noise floor - paper |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for v in variants:
+        units = sorted({(k[0], k[1]) for k in recs if k[2] == v and k[3] == "paper"})
+        paper = [recs[(*u, v, "paper")] for u in units]
+        gen1 = [_final(r, score) - _final(r, score, 0) for r in paper]
+        cells = [_negate(_paired(recs, units, v, "anti-oracle", v, score)),
+                 _paired(recs, units, v, "oracle", v, score), _paired(recs, units, v, "oracle-touch", v, score),
+                 _paired(recs, units, v + "-salt1", "paper", v, score)]  # fmt: skip
+        lines.append(
+            f"| {v} | {len(units)} | {np.mean([_final(r, score) for r in paper]):.1f} | "
+            f"{np.mean(gen1):+.1f} ({', '.join(f'{x:+.1f}' for x in gen1)}) | {' | '.join(cells)} |"
+        )
+    return "\n".join(lines)
+
+
+def _negate(cell: str) -> str:
+    """``anti - paper`` as ``paper - anti`` (the same cell with every sign flipped)."""
+    if cell == "-":
+        return cell
+    return cell.translate(str.maketrans("+-", "-+"))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m lcd.experiments.protocol", description=__doc__.split("\n")[0])
     p.add_argument("out", type=Path)
@@ -235,6 +275,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.summary:
         print(summary(args.out))
+        print()
+        print(contrasts(args.out))
         return 0
     if args.figures is not None:
         from lcd.experiments.protocol_plots import draw_figures

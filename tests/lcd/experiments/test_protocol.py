@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from lcd.experiments.protocol import _parse_variant, main, summary
+from lcd.experiments.protocol import _parse_variant, contrasts, main, summary
 from lcd.lifelong import PolicyContext, noisy_oracle_policy
 
 
@@ -49,7 +49,8 @@ def test_noisy_oracle_flips_its_share_and_repeats():
 def _record(policy, ap, real):
     gen = {"test": {"f_score": ap / 2, "average_precision": ap}, "test_seen": {"f_score": 0.1, "average_precision": 0.2},
            "admitted_real": real}  # fmt: skip
-    return {"variant": "v", "policy": policy, "generations": [{**gen, "admitted_real": None}, gen, gen]}
+    first = {**gen, "admitted_real": None, "test": {"f_score": 0.1, "average_precision": 0.25}}
+    return {"dataset": "LR-1", "seed": 0, "variant": "v", "policy": policy, "generations": [first, gen, gen]}
 
 
 def test_summary_and_figures_from_records(tmp_path):
@@ -60,6 +61,8 @@ def test_summary_and_figures_from_records(tmp_path):
         (tmp_path / "records" / f"{i}.json").write_text(json.dumps(_record(policy, ap, real)))
     table = summary(tmp_path)
     assert "| v | oracle | 1 | 20.0 | 40.0 | 10.0 | 20.0 | 100 |" in table
+    lines = contrasts(tmp_path).splitlines()  # paper 30, generation 1 25, anti-oracle 10, oracle 40
+    assert lines[2] == "| v | 1 | 30.0 | +5.0 (+5.0) | +20.0 (+20.0) | +10.0 (+10.0) | - | - |"
     assert main([str(tmp_path), "--figures", str(tmp_path / "fig")]) == 0
     assert (tmp_path / "fig" / "generations.png").stat().st_size > 10_000
     assert (tmp_path / "fig" / "dose_response.png").stat().st_size > 10_000
