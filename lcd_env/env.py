@@ -42,7 +42,7 @@ BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
 LIFELONG_V1: dict[str, Any] = {
     "rejected": "negative",
     "sampling": "balanced",
-    "kb_share": 0.8,
+    "kb_share": 0.5,  # chosen by the development measurement (docs/benchmark.md)
     "bank_defects": 0.5,
 }
 """The lifelong protocol's retraining (``protocol="v1"``, ``LCD-v1``): see the env's Version History."""
