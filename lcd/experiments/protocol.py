@@ -272,6 +272,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument(
         "--figures", type=Path, default=None, help="draw the records' figures into this folder and exit"
     )
+    p.add_argument("--figure-variants", default=None,
+                   help="comma-separated variants the figures show (default: all); --policies picks the policies")  # fmt: skip
     args = p.parse_args(argv)
     if args.summary:
         print(summary(args.out))
@@ -281,7 +283,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.figures is not None:
         from lcd.experiments.protocol_plots import draw_figures
 
-        for path in draw_figures(_records(args.out), args.figures, _command()):
+        keep = None if args.figure_variants is None else set(args.figure_variants.split(","))
+        recs = [r for r in _records(args.out) if (keep is None or r["variant"] in keep)
+                and r["policy"] in args.policies.split(",")]  # fmt: skip
+        for path in draw_figures(recs, args.figures, _command()):
             print(path)
         return 0
     policies = args.policies.split(",")
