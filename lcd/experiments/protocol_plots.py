@@ -21,6 +21,15 @@ def _caption(command: str) -> str:
     return f"{datetime.date.today().isoformat()}  commit {commit}  {command}"
 
 
+def _caption_below(fig: Any, command: str) -> None:
+    """The date, commit and command under the axes, wrapped to the figure's width."""
+    import textwrap
+
+    lines = textwrap.wrap(_caption(command), width=int(fig.get_figwidth() * 17))
+    fig.text(0.01, 0.005, "\n".join(lines), fontsize=6, color="0.4", va="bottom")
+    fig.tight_layout(rect=(0, 0.012 + 0.022 * len(lines) * 4.5 / fig.get_figheight(), 1, 1))
+
+
 def _by(records: Sequence[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
     out: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in records:
@@ -52,8 +61,7 @@ def generations_figure(records: Sequence[dict[str, Any]], path: Path, command: s
         ax.xaxis.get_major_locator().set_params(integer=True)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.text(0.01, 0.005, _caption(command), fontsize=6, color="0.4")
-    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    _caption_below(fig, command)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -79,8 +87,7 @@ def dose_figure(records: Sequence[dict[str, Any]], path: Path, command: str) -> 
     ax.set_xlabel("admission precision: admitted candidates overlapping real change (%)")
     ax.set_ylabel("final test pixel AP (points)")
     ax.grid(alpha=0.3)
-    fig.text(0.01, 0.005, _caption(command), fontsize=6, color="0.4")
-    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    _caption_below(fig, command)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
