@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -33,23 +31,21 @@ def records(out: Path) -> dict[str, bytes]:
     return {str(p.relative_to(out)): p.read_bytes() for p in sorted((out / "episodes").rglob("*.json"))}
 
 
-def first_record(out: Path, timeout_s: float = 300) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not (out / "episodes").exists() or not any((out / "episodes").rglob("*.json")):
-        assert time.monotonic() < deadline, f"no episode finished in {timeout_s} s"
-        time.sleep(0.05)
-
-
 def test_ctrl_c_in_lcd_compare_exits_130_and_the_rerun_reads_the_finished_episodes_back(
-    tmp_path, gen1_cache, capsys
+    tmp_path, gen1_cache, capsys, monkeypatch
 ):
-    out = tmp_path / "cmp"
-    watcher = threading.Thread(target=lambda: (first_record(out), os.kill(os.getpid(), signal.SIGINT)))
-    watcher.start()  # Ctrl-C, delivered to this process once the first episode is saved
-    try:
-        rc = main(compare_args(out, gen1_cache))
-    finally:
-        watcher.join()
+    import agents.compare as compare_module
+
+    out, write = tmp_path / "cmp", compare_module._write_json
+
+    def save_then_ctrl_c(path: Path, data: object) -> None:
+        write(path, data)
+        if (out / "episodes") in path.parents:  # Ctrl-C lands right after the first episode is saved
+            monkeypatch.setattr(compare_module, "_write_json", write)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(compare_module, "_write_json", save_then_ctrl_c)
+    rc = main(compare_args(out, gen1_cache))
     saved = records(out)
     err = capsys.readouterr().err
     assert rc == 130 and err.splitlines()[-1].startswith(
