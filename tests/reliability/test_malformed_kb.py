@@ -23,10 +23,8 @@ import lcd.kb.blobs as blobs_mod
 from lcd.kb import (
     BlobError,
     CommitError,
-    DetectedEntry,
     KnowledgeBase,
     KnowledgeBaseError,
-    PriorEntry,
     ReferenceEntry,
     entries_equal,
     verify,
@@ -36,17 +34,10 @@ H, W = 24, 32
 
 
 def _entries(seed: int) -> list:
-    rng = np.random.default_rng(seed)
-    rgb = lambda h, w: rng.integers(0, 256, (h, w, 3), dtype=np.uint8)  # noqa: E731
-    mask = lambda h, w: rng.random((h, w)) < 0.5  # noqa: E731
-    frame = rgb(H, W)
-    return [
-        ReferenceEntry(rgb=rgb(H, W), round="reference", frame_id=seed, meta={"pose": [1.0, 2.0]}),
-        PriorEntry(rgb=rgb(6, 5), mask=mask(6, 5), category="cup", source="generic", filter_score=0.25, kept=False),
-        DetectedEntry(rgb=frame[2:8, 3:9].copy(), mask=mask(6, 6), frame_rgb=frame, frame_mask=mask(H, W),
-                      round="extra_000", frame_id=3, confidence=0.875, policy="paper", bbox=(3, 2, 6, 6),
-                      features={"area": 12.0}, meta={"homography": None}),
-    ]  # fmt: skip
+    """The sweep's entries (one reference, one generic prior, one detection), so the two test the same files."""
+    from bench.reliability_sweep import kb_entries
+
+    return kb_entries(seed)
 
 
 @pytest.fixture(scope="module")
