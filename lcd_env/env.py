@@ -18,6 +18,7 @@ from lcd.data.folder import read_folder
 from lcd.data.types import Dataset
 from lcd.detect.train import predict
 from lcd.lifelong import Admission, LifelongConfig, LifelongRun, Observation, lifelong_config
+from lcd.lifelong.config import PROTOCOL_OVERRIDES
 from lcd.metrics import Scores
 from lcd.sim.config import PRESETS, WORKSPACE_KINDS, check_workspace_kind
 from lcd.sim.simulator import Workspace
@@ -39,14 +40,9 @@ SCHEDULES = ("retrain", "1", "2", "mixed", "alternate")  # object groups of the 
 FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "synthetic_pairs": 64}
 """A retraining budget for agents that need many steps (its test F: docs/results/agents.md)."""
 BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
-LIFELONG_V1: dict[str, Any] = {
-    "rejected": "negative",
-    "sampling": "balanced",
-    "kb_share": 0.5,  # chosen by the development measurement (docs/benchmark.md)
-    "bank_defects": 0.5,
-}
+LIFELONG_V1: dict[str, Any] = PROTOCOL_OVERRIDES["v1"]
 """The lifelong protocol's retraining (``protocol="v1"``, ``LCD-v1``): see the env's Version History."""
-PROTOCOLS: dict[str, dict[str, Any]] = {"v0": {}, "v1": LIFELONG_V1}
+PROTOCOLS: dict[str, dict[str, Any]] = PROTOCOL_OVERRIDES
 ENV_POLICY = "env"  # the policy name recorded with every entry the env admits
 DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
 

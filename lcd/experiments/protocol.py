@@ -5,8 +5,9 @@ seed: generation 1, then one generation per drive (the retraining drive and
 ``drives - 1`` fresh placements of the same group), scored every generation
 on the validation drive, the test drive (the other group) and a held-out
 placement of the learnt group, at the fixed threshold and by pixel average
-precision. A *variant* is a named set of ``LifelongConfig`` overrides; a
-*policy* is ``paper``, ``oracle``, ``anti-oracle`` or ``none``. Records::
+precision. A *variant* is a named set of ``LifelongConfig`` overrides
+(``protocol=v1`` stands for the lifelong benchmark's, ``PROTOCOL_OVERRIDES``);
+a *policy* is one of ``POLICIES``. Records::
 
     OUT/records/<dataset>_seed<k>_<variant>_<policy>.json   one episode (resumable: skipped when present)
 
@@ -45,11 +46,14 @@ from lcd.lifelong import (
     noisy_oracle_policy,
     oracle_policy,
     paper_policy,
+    paper_policy_without_filter,
     touch_oracle_policy,
 )
+from lcd.lifelong.config import PROTOCOL_OVERRIDES
 
 POLICIES = (
     "paper",
+    "paper-no-filter",
     "oracle",
     "oracle-touch",
     "anti-oracle",
@@ -86,6 +90,8 @@ class Episode:
 def _policy(name: str, run: LifelongRun) -> AdmissionPolicy:
     if name == "paper":
         return paper_policy
+    if name == "paper-no-filter":
+        return paper_policy_without_filter
     if name == "oracle":
         return oracle_policy(run.truth)
     if name == "anti-oracle":
@@ -129,6 +135,7 @@ def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknow
     """
     import torch
 
+    from lcd.detect.checkpoint import load_checkpoint, state_digest
     from lcd.sim import Workspace
 
     torch.set_num_threads(1)
@@ -140,6 +147,8 @@ def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknow
     with LifelongRun(run_dir, ds, cfg, seed=ep.seed, cache_dir=cache) as run:
         results = run.run(_policy(ep.policy, run))
         gens = [r.to_json() for r in results]
+        gen1, _, _ = load_checkpoint(run.checkpoint_path(1))
+        gen1_digest = state_digest(gen1.state_dict())
     record = {
         "episode": ep.name,
         "dataset": ds.name,
@@ -151,6 +160,7 @@ def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknow
         "preset": ep.preset,
         "lifelong": cfg.to_dict(),
         "generations": gens,
+        "gen1_sha256": gen1_digest,
         "seconds": round(time.time() - start, 1),
         "commit": commit,
         "command": _command(),
@@ -164,7 +174,8 @@ def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknow
 
 
 def _parse_variant(spec: str) -> tuple[str, dict[str, Any]]:
-    """``name=key=value,key=value`` (values parsed as JSON where they parse, else strings)."""
+    """``name=key=value,key=value`` (values parsed as JSON where they parse, else strings);
+    ``protocol=v1`` adds that protocol's overrides (later keys override them)."""
     name, sep, rest = spec.partition("=")
     if not sep or not name:
         raise argparse.ArgumentTypeError(f"variant {spec!r}: expected NAME=key=value,...")
@@ -173,6 +184,13 @@ def _parse_variant(spec: str) -> tuple[str, dict[str, Any]]:
         key, sep, value = item.partition("=")
         if not sep:
             raise argparse.ArgumentTypeError(f"variant {spec!r}: {item!r} is not key=value")
+        if key == "protocol":
+            if value not in PROTOCOL_OVERRIDES:
+                raise argparse.ArgumentTypeError(
+                    f"variant {spec!r}: unknown protocol {value!r}; valid: {', '.join(PROTOCOL_OVERRIDES)}"
+                )
+            overrides.update(PROTOCOL_OVERRIDES[value])
+            continue
         try:
             overrides[key] = json.loads(value)
         except json.JSONDecodeError:

@@ -95,6 +95,18 @@ _PRESETS = {
 }
 
 
+PROTOCOL_OVERRIDES: dict[str, dict[str, Any]] = {
+    "v0": {},  # the paper's one-generation retraining
+    "v1": {  # the lifelong benchmark's (LCD-v1; docs/benchmark.md)
+        "rejected": "negative",
+        "sampling": "balanced",
+        "kb_share": 0.5,  # chosen by the development measurement (docs/benchmark.md)
+        "bank_defects": 0.5,
+    },
+}
+"""The retraining of each protocol, as ``LifelongConfig`` overrides over the preset's."""
+
+
 def lifelong_config(preset: str = "quick", **overrides: Any) -> LifelongConfig:
     """The lifelong config of ``preset`` with field overrides."""
     if preset not in _PRESETS:

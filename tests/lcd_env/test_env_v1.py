@@ -98,3 +98,9 @@ def test_v1_episodes_are_identical_across_processes(v1_kwargs):
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=600
     )
     assert json.loads(out.stdout.strip().splitlines()[-1]) == json.loads(json.dumps(here))
+
+
+def test_the_env_runs_the_protocol_the_measurement_tool_names():
+    from lcd.experiments.protocol import _parse_variant
+
+    assert _parse_variant("v1=protocol=v1")[1] == LIFELONG_V1

@@ -19,6 +19,16 @@ def test_variants_parse_json_values_and_refuse_bad_ones():
     assert exc.value.code == 2
 
 
+def test_a_protocol_stands_for_its_overrides_and_later_keys_override_it():
+    from lcd.lifelong.config import PROTOCOL_OVERRIDES
+
+    assert _parse_variant("v1=protocol=v1") == ("v1", PROTOCOL_OVERRIDES["v1"])
+    name, ov = _parse_variant("v1-salt1=protocol=v1,retrain_seed=1,kb_share=0.2")
+    assert ov == {**PROTOCOL_OVERRIDES["v1"], "retrain_seed": 1, "kb_share": 0.2}
+    with pytest.raises(Exception, match="unknown protocol 'v9'"):
+        _parse_variant("x=protocol=v9")
+
+
 @pytest.mark.parametrize("policy", ["noisy-oracle:1.5", "noisy-oracle:x", "greedy"])
 def test_bad_policies_are_refused(policy, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
