@@ -21,7 +21,7 @@ def _caption(command: str) -> str:
     return f"{datetime.date.today().isoformat()}  commit {commit}  {command}"
 
 
-def _caption_below(fig: Any, command: str) -> None:
+def caption_below(fig: Any, command: str) -> None:
     """The date, commit and command under the axes, wrapped to the figure's width."""
     import textwrap
 
@@ -61,7 +61,7 @@ def generations_figure(records: Sequence[dict[str, Any]], path: Path, command: s
         ax.xaxis.get_major_locator().set_params(integer=True)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    _caption_below(fig, command)
+    caption_below(fig, command)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -87,7 +87,7 @@ def dose_figure(records: Sequence[dict[str, Any]], path: Path, command: str) -> 
     ax.set_xlabel("admission precision: admitted candidates overlapping real change (%)")
     ax.set_ylabel("final test pixel AP (points)")
     ax.grid(alpha=0.3)
-    _caption_below(fig, command)
+    caption_below(fig, command)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -1,0 +1,154 @@
+"""The benchmark's evaluation report: contrasts over clusters, checks, dose-response, filter and figures."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.benchmark import PAPER_TABLE1, evaluate, main, read_protocol_records, table_markdown
+from agents.stats import holm, sign_flip_p
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(7)
+
+
+DATASETS = ("CS-1", "CS-2", "LR-1", "LR-2", "CR-1", "CR-2", "COR-1", "COR-2")
+
+
+def _record(dataset, seed, policy, final, gen1=0.30, real=0.5, variant="v1", val=None, filtered=True):
+    def gen(ap, admitted_real):
+        return {"test": {"average_precision": ap, "f_score": ap + 0.05}, "admitted_real": admitted_real,
+                "validation": {"average_precision": ap if val is None else val, "f_score": ap + 0.05},
+                "filtered": filtered}  # fmt: skip
+
+    return {"dataset": dataset, "seed": seed, "variant": variant, "policy": policy,
+            "generations": [gen(gen1, None), gen((gen1 + final) / 2, real), gen(final, real)],
+            "gen1_sha256": f"{dataset[:-2]}{seed}"}  # fmt: skip
+
+
+def _write(folder, records):
+    (folder / "records").mkdir(parents=True)
+    for i, r in enumerate(records):
+        (folder / "records" / f"{i:04d}.json").write_text(json.dumps(r))
+
+
+def _benchmark(rng):
+    recs = []
+    for ds in DATASETS:
+        for seed in (911, 912, 913):
+            base = 0.30 + 0.02 * rng.standard_normal()
+            recs += [
+                _record(ds, seed, "paper", base + 0.01, real=0.5),
+                _record(ds, seed, "anti-oracle", base - 0.10, real=0.0),
+                _record(ds, seed, "oracle-touch", base + 0.05, real=0.7),
+                _record(ds, seed, "oracle", base - 0.02, real=1.0),
+                _record(ds, seed, "paper", base + 0.01 + 0.004 * rng.standard_normal(), variant="v1-salt1"),
+                _record(ds, seed, "paper-no-filter", base - 0.04, filtered=False),
+            ]
+            for k, flip in enumerate((0.1, 0.3, 0.5, 0.7, 0.9)):
+                recs.append(
+                    _record(ds, seed, f"noisy-oracle:{flip:g}", base + 0.04 - 0.03 * k, real=1 - flip)
+                )
+    return recs
+
+
+def test_contrasts_are_over_clusters_and_holm_adjusted(rng):
+    recs = _benchmark(rng)
+    s = evaluate(recs)
+    by = {c["name"]: c for c in s["contrasts"]["average_precision"]}
+    assert list(by) == [
+        "paper - anti-oracle",
+        "oracle-touch - paper",
+        "oracle - paper",
+        "paper - generation 1",
+    ]
+    assert all(c["clusters"] == 12 for c in by.values())  # 4 rooms x 3 seeds; XX-1 and XX-2 share a cluster
+    assert by["paper - anti-oracle"]["mean"] == pytest.approx(11.0)
+    assert by["oracle-touch - paper"]["mean"] == pytest.approx(4.0)
+    # the paper - generation 1 difference by hand, per cluster, then the test and Holm over the family
+    paper = {(r["dataset"], r["seed"]): r for r in recs if r["variant"] == "v1" and r["policy"] == "paper"}
+    clusters = {}
+    for (ds, seed), r in paper.items():
+        d = 100 * (
+            r["generations"][-1]["test"]["average_precision"]
+            - r["generations"][0]["test"]["average_precision"]
+        )
+        clusters.setdefault((ds[:-2], seed), []).append(d)
+    d = np.array([np.mean(v) for _, v in sorted(clusters.items())])
+    assert by["paper - generation 1"]["mean"] == pytest.approx(d.mean())
+    assert by["paper - generation 1"]["p"] == pytest.approx(sign_flip_p(d))
+    assert by["paper - generation 1"]["ci_low"] < d.mean() < by["paper - generation 1"]["ci_high"]
+    assert by["paper - generation 1"]["sd"] == pytest.approx(d.std(ddof=1))
+    assert [c["p_holm"] for c in by.values()] == pytest.approx(holm([c["p"] for c in by.values()]))
+
+
+def test_checks_name_their_figure_and_bar(rng):
+    s = evaluate(_benchmark(rng))
+    checks = {c["check"].split(" ")[0] + c["check"].split(" ")[1]: c for c in s["checks"]}
+    assert len(s["checks"]) == 6
+    assert checks["paper-"]["holds"] and "+11.0" in checks["paper-"]["measured"]
+    assert checks["bestground-truth"]["holds"] and "oracle-touch" in checks["bestground-truth"]["measured"]
+    assert checks["noisefloor's"]["holds"]
+    assert checks["paperbeats"]["holds"]
+    assert checks["dose-response:Spearman"]["holds"] and s["dose_response"]["spearman"][
+        "f_score"
+    ] == pytest.approx(1.0)
+    assert checks["filterhelps"]["holds"] is True and "8 of 8, mean +5.0" in checks["filterhelps"]["measured"]
+
+
+def test_a_failing_bar_is_reported_as_failing(rng):
+    recs = [r for r in _benchmark(rng) if r["policy"] != "paper-no-filter"]
+    for r in recs:
+        if r["policy"] == "anti-oracle":  # the anti-oracle now ties the paper's policy
+            r["generations"][-1]["test"]["average_precision"] += 0.10
+    s = evaluate(recs)
+    first = s["checks"][0]
+    assert first["check"].startswith("paper - anti-oracle") and first["holds"] is False
+    assert s["filter"] == [] and not any(c["check"].startswith("filter") for c in s["checks"])
+
+
+def test_filter_table_pairs_seeds_and_sits_beside_the_papers(rng):
+    s = evaluate(_benchmark(rng))
+    rows = {r["dataset"]: r for r in s["filter"]}
+    assert list(rows) == list(PAPER_TABLE1) and rows["LR-1"]["seeds"] == 3
+    assert rows["LR-1"]["difference"] == pytest.approx(5.0)
+    assert (rows["LR-1"]["paper_without"], rows["LR-1"]["paper_with"]) == (53.7, 74.8)
+    assert rows["CS-2"]["filter_trained_share"] == 1.0
+    table = table_markdown(s)
+    assert "| LR-1 | 3 |" in table and "| mean |" in table and "+6.1 |" in table  # the paper's mean gain
+
+
+def test_validation_agreement_ranks_policies_within_a_unit(rng):
+    recs = _benchmark(rng)
+    s = evaluate(recs)
+    assert s["validation_agreement"]["average_precision"] == pytest.approx(
+        1.0, abs=1e-3
+    )  # validation = test here
+    for r in recs:  # a validation AP that ranks the policies against the test: rho -1
+        r["generations"][-1]["validation"]["average_precision"] *= -1
+    assert evaluate(recs)["validation_agreement"]["average_precision"] == pytest.approx(-1.0, abs=1e-3)
+
+
+def test_the_command_writes_table_summary_and_figures(rng, tmp_path, capsys):
+    _write(tmp_path / "eval", _benchmark(rng))
+    assert main([str(tmp_path / "eval"), "--to", str(tmp_path / "out")]) == 0
+    for name in ("generations.png", "dose_response.png", "filter.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 10_000
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["primary_score"] == "average_precision" and len(summary["gen1_sha256"]) == 12
+    assert "| check | measured | holds |" in capsys.readouterr().out
+
+
+def test_bad_folders_and_records_are_refused_by_name(tmp_path, capsys):
+    assert main([str(tmp_path)]) == 2
+    assert "no records under" in capsys.readouterr().err
+    _write(tmp_path / "a", [{"dataset": "LR-1"}])
+    with pytest.raises(ValueError, match="not a protocol record"):
+        read_protocol_records(tmp_path / "a")
+    _write(tmp_path / "b", [_record("LR-1", 1, "paper", 0.3), _record("LR-1", 1, "paper", 0.4)])
+    with pytest.raises(ValueError, match="two records of paper"):
+        evaluate(read_protocol_records(tmp_path / "b"))
+    with pytest.raises(ValueError, match="no records of the paper's policy under variant 'v9'"):
+        evaluate([_record("LR-1", 1, "paper", 0.3)], variant="v9")
