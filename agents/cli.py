@@ -267,8 +267,19 @@ def _experiment_args(p: argparse.ArgumentParser, seeds: str, out: str, out_help:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
+def _version() -> str:
+    """The installed distribution's version (``pyproject.toml``), or "unknown" when run from an uninstalled tree."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("lcd")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcd", description="Lifelong change detection.")
+    parser.add_argument("--version", action="version", version=f"lcd {_version()}")
     parser.add_argument(
         "--threads",
         type=int,

@@ -117,3 +117,11 @@ def test_a_traceback_never_reaches_the_terminal_for_an_expected_failure(tmp_path
         f"lcd run: error: {tmp_path / 'm' / 'model.json'}: not an lcd agent sidecar "
         "(format 'lcd.agent/1', agent 'nope')"
     ]
+
+
+def test_version_prints_the_distributions_version(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"lcd {version('lcd')}"
