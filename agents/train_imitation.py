@@ -110,7 +110,9 @@ def as_tensors(observations: list[dict[str, np.ndarray]], labels: list[np.ndarra
 def _loss(scorer: CandidateScorer, drives: Drives, pos_weight: torch.Tensor) -> torch.Tensor:
     cand, valid, state, target = drives
     admit, filt = scorer(cand, valid, state)
-    bce = torch.nn.functional.binary_cross_entropy_with_logits(admit[valid], target[valid], pos_weight=pos_weight)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(
+        admit[valid], target[valid], pos_weight=pos_weight
+    )
     return bce + torch.nn.functional.binary_cross_entropy_with_logits(filt, torch.ones_like(filt))
 
 
@@ -123,7 +125,9 @@ def fit(scorer: CandidateScorer, drives: Drives, args: Args, epochs: int, logger
     n_pos = float(target[valid].sum())
     n_neg = float(valid.sum()) - n_pos
     if n_pos == 0 or n_neg == 0:
-        raise ValueError(f"imitation needs real and false candidates in its drives; got {n_pos:.0f} real, {n_neg:.0f} false")
+        raise ValueError(
+            f"imitation needs real and false candidates in its drives; got {n_pos:.0f} real, {n_neg:.0f} false"
+        )
     pos_weight = torch.tensor(n_neg / n_pos)  # real and false candidates weigh alike
     optimizer = torch.optim.Adam(scorer.parameters(), lr=args.learning_rate, weight_decay=args.weight_decay)
     losses, held = [], []

@@ -211,7 +211,9 @@ def train(args: Args) -> TrainResult:
             to_go = [returns_to_go(r.rewards, args.gamma) for r in group]
             for i, (roll, g_i) in enumerate(zip(group, to_go)):
                 loss = torch.zeros(())
-                for t, (g, lp, ent, bound) in enumerate(zip(g_i, roll.log_probs, roll.entropies, roll.bounds)):
+                for t, (g, lp, ent, bound) in enumerate(
+                    zip(g_i, roll.log_probs, roll.entropies, roll.bounds)
+                ):
                     others = [g_j[t] for j, g_j in enumerate(to_go) if j != i and t < len(g_j)]
                     m = args.baseline_momentum
                     if others:  # leave-one-out: the other rollouts of the same episode

@@ -111,7 +111,9 @@ def main() -> None:
             else:
                 os.environ[k] = v
         try:
-            for r in range(args.repeats):  # pool 1, pool 2, ray 1, ray 2, then again: load bursts hit all alike
+            for r in range(
+                args.repeats
+            ):  # pool 1, pool 2, ray 1, ray 2, then again: load bursts hit all alike
                 scaling.append(machine_scaling(busy))
                 print(f"round {r + 1}: the machine's own 2-process scaling: {scaling[-1]:.2f}x")
                 for name in args.backends:

@@ -113,12 +113,10 @@ def retrain_comparison(args: argparse.Namespace) -> dict[str, list[float] | floa
     is computed once.
     """
     base = detector_config("quick")
-    cfg = dataclasses.replace(base, gen1_iterations=args.gen1_iters,
-                              retrain_iterations=args.retrain_iters)
+    cfg = dataclasses.replace(base, gen1_iterations=args.gen1_iters, retrain_iterations=args.retrain_iters)
     h, w = cfg.height, cfg.width
     t = time.perf_counter()
-    model = train_generation1(cfg, toy_sampler(h, w), args.seed, progress=args.progress,
-                              device=args.device)
+    model = train_generation1(cfg, toy_sampler(h, w), args.seed, progress=args.progress, device=args.device)
     out: dict[str, list[float] | float] = {"gen1_s": time.perf_counter() - t}
     # A fixed retraining set and a held-out test set, both toy pairs.
     train = toy_pairs(child_rng(args.seed, "bench", "retrain"), args.retrain_pairs, h, w)
@@ -128,8 +126,7 @@ def retrain_comparison(args: argparse.Namespace) -> dict[str, list[float] | floa
     for k in range(args.retrain_rounds):
         for use_cache, name in paths if k % 2 == 0 else paths[::-1]:
             t, c = time.perf_counter(), time.process_time()
-            new = retrain_decoder(model, cfg, train, args.seed, use_cache=use_cache,
-                                  progress=args.progress)
+            new = retrain_decoder(model, cfg, train, args.seed, use_cache=use_cache, progress=args.progress)
             out.setdefault(f"{name}_s", []).append(time.perf_counter() - t)
             out.setdefault(f"{name}_cpu", []).append(time.process_time() - c)
             if k == 0:
@@ -145,8 +142,7 @@ def interleaved_step_times(cfg: DetectorConfig, device: str, steps: int) -> tupl
     """
     model = build_detector(cfg, 0, device).freeze_encoder().train()
     dev = next(model.parameters()).device
-    pairs = toy_pairs(child_rng(0, "bench", "interleave"), 4 * cfg.batch_size, cfg.height,
-                      cfg.width)
+    pairs = toy_pairs(child_rng(0, "bench", "interleave"), 4 * cfg.batch_size, cfg.height, cfg.width)
     cache = FeatureCache.build(model, pairs, cfg.batch_size, cfg.cache_dtype)
     change, valid = masks_to_tensor(pairs.change, dev), masks_to_tensor(pairs.valid, dev)
     opt = torch.optim.Adam(model.decoder.parameters(), lr=cfg.lr)
@@ -160,8 +156,9 @@ def interleaved_step_times(cfg: DetectorConfig, device: str, steps: int) -> tupl
             feats = cache.gather(idx)
         else:
             with torch.no_grad():
-                feats = model.encode(images_to_tensor(pairs.ref[idx], dev),
-                                     images_to_tensor(pairs.live[idx], dev))
+                feats = model.encode(
+                    images_to_tensor(pairs.ref[idx], dev), images_to_tensor(pairs.live[idx], dev)
+                )
         ti = torch.as_tensor(idx)
         loss = change_loss(cfg, model.decode(feats, size), change[ti], valid[ti])
         opt.zero_grad(set_to_none=True)
@@ -190,8 +187,9 @@ def main() -> None:
     ap.add_argument("--test-pairs", type=int, default=128, help="held-out toy pairs for F")
     ap.add_argument("--train-steps", type=int, default=5, help="timed steps for FLOP rate")
     ap.add_argument("--interleaved-steps", type=int, default=15, help="alternating step pairs")
-    ap.add_argument("--retrain-rounds", type=int, default=3,
-                    help="whole retrainings per path, in alternating order")
+    ap.add_argument(
+        "--retrain-rounds", type=int, default=3, help="whole retrainings per path, in alternating order"
+    )
     ap.add_argument("--skip-retrain", action="store_true", help="skip the full retraining runs")
     ap.add_argument("--progress", action="store_true", help="tqdm bars")
     ap.add_argument("--seed", type=int, default=0)
@@ -199,8 +197,10 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     peak = matmul_gflops()
-    print(f"threads {args.threads}, torch {torch.__version__}, device {args.device}, "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(
+        f"threads {args.threads}, torch {torch.__version__}, device {args.device}, "
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+    )
     print(f"matmul fp32: {peak:.1f} GFLOP/s\n")
 
     presets = ["tiny", "quick"] + (["paper"] if args.paper else [])
@@ -214,29 +214,41 @@ def main() -> None:
     cfg = detector_config("quick")
     flops, sec = train_step_flops_and_time(cfg, args.device, args.train_steps)
     rate = flops / sec / 1e9
-    print(f"\nquick gen-1 training step (batch {cfg.batch_size}): {flops / 1e9:.2f} GFLOP, "
-          f"{sec * 1000:.0f} ms -> {rate:.1f} GFLOP/s = {100 * rate / peak:.1f} % of matmul rate")
+    print(
+        f"\nquick gen-1 training step (batch {cfg.batch_size}): {flops / 1e9:.2f} GFLOP, "
+        f"{sec * 1000:.0f} ms -> {rate:.1f} GFLOP/s = {100 * rate / peak:.1f} % of matmul rate"
+    )
 
     c, n = interleaved_step_times(cfg, args.device, args.interleaved_steps)
-    print(f"\nquick retraining step, interleaved medians of {args.interleaved_steps}: cached "
-          f"{c * 1000:.0f} ms, naive {n * 1000:.0f} ms -> {n / c:.1f}x")
+    print(
+        f"\nquick retraining step, interleaved medians of {args.interleaved_steps}: cached "
+        f"{c * 1000:.0f} ms, naive {n * 1000:.0f} ms -> {n / c:.1f}x"
+    )
 
     if not args.skip_retrain:
         r = retrain_comparison(args)
-        print(f"\nquick retraining, {args.retrain_iters} steps on {args.retrain_pairs} pairs "
-              f"(gen-1: {args.gen1_iters} steps, {r['gen1_s']:.0f} s, F {100 * r['f_gen1']:.1f}), "
-              f"{args.retrain_rounds} rounds in alternating order")
-        print("| path | wall s per round | median wall s | median process CPU s | F (held-out, points) |"
-              "\n|---|---|---|---|---|")
+        print(
+            f"\nquick retraining, {args.retrain_iters} steps on {args.retrain_pairs} pairs "
+            f"(gen-1: {args.gen1_iters} steps, {r['gen1_s']:.0f} s, F {100 * r['f_gen1']:.1f}), "
+            f"{args.retrain_rounds} rounds in alternating order"
+        )
+        print(
+            "| path | wall s per round | median wall s | median process CPU s | F (held-out, points) |"
+            "\n|---|---|---|---|---|"
+        )
         for name, label in (("cached", "cached (incl. building it)"), ("naive", "naive")):
             walls = ", ".join(f"{x:.1f}" for x in r[f"{name}_s"])
-            print(f"| {label} | {walls} | {statistics.median(r[f'{name}_s']):.1f} "
-                  f"| {statistics.median(r[f'{name}_cpu']):.1f} | {100 * r[f'f_{name}']:.1f} |")
+            print(
+                f"| {label} | {walls} | {statistics.median(r[f'{name}_s']):.1f} "
+                f"| {statistics.median(r[f'{name}_cpu']):.1f} | {100 * r[f'f_{name}']:.1f} |"
+            )
         ratios = [n / c for n, c in zip(r["naive_s"], r["cached_s"], strict=True)]
         cpu = statistics.median(r["naive_cpu"]) / statistics.median(r["cached_cpu"])
-        print(f"speed-up per round {', '.join(f'{x:.2f}x' for x in ratios)}: median "
-              f"{statistics.median(ratios):.2f}x wall, {cpu:.2f}x CPU (medians); "
-              f"|dF| {100 * abs(r['f_cached'] - r['f_naive']):.2f} points")
+        print(
+            f"speed-up per round {', '.join(f'{x:.2f}x' for x in ratios)}: median "
+            f"{statistics.median(ratios):.2f}x wall, {cpu:.2f}x CPU (medians); "
+            f"|dF| {100 * abs(r['f_cached'] - r['f_naive']):.2f} points"
+        )
     print(f"load average at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 

@@ -86,20 +86,42 @@ def main() -> None:
     ap.add_argument("--resets", type=int, default=3, help="timed resets after the first")
     ap.add_argument("--steps", type=int, default=6, help="timed steps (episodes of --rounds drives)")
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--protocol", default="v0", choices=("v0", "v1"),
-                    help="v0: LCD-v0 (the paper's); v1: LCD-v1 (the lifelong benchmark's retraining)")
-    ap.add_argument("--budget", default="preset", choices=("preset", "fast"),
-                    help="the env's retraining budget (fast: LCD-Fast-v0's)")
-    ap.add_argument("--lifelong", default=None, metavar="JSON",
-                    help='LifelongConfig overrides, e.g. \'{"retrain_iterations": 60}\' (default: the preset\'s)')
-    ap.add_argument("--threads", type=int, default=None,
-                    help="torch threads (default: torch's choice); the cached generation 1 must match")
-    ap.add_argument("--gen1-threads", type=int, default=None,
-                    help="torch threads of generation-1 training (sets LCD_GEN1_THREADS; default: its "
-                         "value or 2), so that a generation 1 cached at that count is used")
+    ap.add_argument(
+        "--protocol",
+        default="v0",
+        choices=("v0", "v1"),
+        help="v0: LCD-v0 (the paper's); v1: LCD-v1 (the lifelong benchmark's retraining)",
+    )
+    ap.add_argument(
+        "--budget",
+        default="preset",
+        choices=("preset", "fast"),
+        help="the env's retraining budget (fast: LCD-Fast-v0's)",
+    )
+    ap.add_argument(
+        "--lifelong",
+        default=None,
+        metavar="JSON",
+        help="LifelongConfig overrides, e.g. '{\"retrain_iterations\": 60}' (default: the preset's)",
+    )
+    ap.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch threads (default: torch's choice); the cached generation 1 must match",
+    )
+    ap.add_argument(
+        "--gen1-threads",
+        type=int,
+        default=None,
+        help="torch threads of generation-1 training (sets LCD_GEN1_THREADS; default: its "
+        "value or 2), so that a generation 1 cached at that count is used",
+    )
     args = ap.parse_args()
     if args.resets < 0 or args.steps < 1 or args.rounds < 1:
-        ap.error(f"need --resets >= 0, --steps >= 1, --rounds >= 1; got {args.resets}, {args.steps}, {args.rounds}")
+        ap.error(
+            f"need --resets >= 0, --steps >= 1, --rounds >= 1; got {args.resets}, {args.steps}, {args.rounds}"
+        )
     if args.gen1_threads is not None:
         if args.gen1_threads < 1:
             ap.error(f"--gen1-threads must be >= 1, got {args.gen1_threads}")
@@ -153,18 +175,24 @@ def main() -> None:
     env.close()
 
     med = statistics.median
-    print(f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
-          f"threads={step_threads} (generation 1: {gen1_threads()}) budget={args.budget} lifelong={kwargs.get('lifelong', {})}")
+    print(
+        f"{env_id} preset={args.preset} workspace={args.workspace} seed={args.seed} rounds={args.rounds} "
+        f"threads={step_threads} (generation 1: {gen1_threads()}) budget={args.budget} lifelong={kwargs.get('lifelong', {})}"
+    )
     print(f"first reset: {first:.2f} s (generation 1 {'from the cache' if cached else 'trained'})")
     if resets:
-        print(f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})")
+        print(
+            f"reset median over {len(resets)}: {med(resets):.2f} s  (all: {', '.join(f'{x:.2f}' for x in resets)})"
+        )
     else:
         print("reset median: not measured (--resets 0)")
     print(
         f"step median over {len(steps)}: {med(steps):.2f} s  (all: {', '.join(f'{x:.2f}' for x in steps)})  target < 3 s"
     )
-    print(f"of a step: detector training median {med(training):.2f} s, detector inference "
-          f"{med(inference):.2f} s, the rest {med(s - a - b for s, a, b in zip(steps, training, inference)):.2f} s")
+    print(
+        f"of a step: detector training median {med(training):.2f} s, detector inference "
+        f"{med(inference):.2f} s, the rest {med(s - a - b for s, a, b in zip(steps, training, inference)):.2f} s"
+    )
     print(f"share of a step outside detector training and inference: median {100 * med(shares):.1f} %")
     print(f"env's own overhead (outside LifelongRun): median {100 * med(overheads):.2f} %  target < 10 %")
 

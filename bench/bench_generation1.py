@@ -101,8 +101,12 @@ def main() -> None:
     ap.add_argument("--workspace", default="living_room", help="room kind whose reference frames are used")
     ap.add_argument("--seed", type=int, default=0, help="room and training seed")
     ap.add_argument("--previous-threads", type=int, default=1, help="torch threads of the previous recipe")
-    ap.add_argument("--threads", type=int, default=None,
-                    help="torch threads of the current recipe (default: lcd.generic.gen1_threads())")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch threads of the current recipe (default: lcd.generic.gen1_threads())",
+    )
     ap.add_argument("--chunks", type=int, default=4, help="timed chunks per recipe, alternating")
     ap.add_argument("--chunk-steps", type=int, default=30, help="training steps per chunk")
     ap.add_argument("--full", action="store_true", help="also train both recipes whole")
@@ -121,13 +125,19 @@ def main() -> None:
     with Workspace(args.workspace, seed=args.seed, preset="quick") as ws:
         refs = np.stack([f.rgb for f in ws.drive("reference").frames])
     sampler = make_sampler(refs, bank, GENERIC_SYNTH)
-    print(f"torch {torch.__version__}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
-          f"{args.workspace} seed {args.seed}: {len(refs)} reference frames, {len(bank)} priors")
-    print(f"previous: {previous.gen1_iterations} steps, constant lr {previous.lr:g}, autograd correlation, "
-          f"inline synthesis, {args.previous_threads} thread(s)")
+    print(
+        f"torch {torch.__version__}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
+        f"{args.workspace} seed {args.seed}: {len(refs)} reference frames, {len(bank)} priors"
+    )
+    print(
+        f"previous: {previous.gen1_iterations} steps, constant lr {previous.lr:g}, autograd correlation, "
+        f"inline synthesis, {args.previous_threads} thread(s)"
+    )
     rate = current.gen1_lr if current.gen1_lr is not None else current.lr
-    print(f"current:  {current.gen1_iterations} steps, {current.gen1_schedule} lr (peak {rate:g}, warm-up "
-          f"{current.gen1_warmup:g}), written-out correlation gradient, prefetched synthesis, {threads} thread(s)")
+    print(
+        f"current:  {current.gen1_iterations} steps, {current.gen1_schedule} lr (peak {rate:g}, warm-up "
+        f"{current.gen1_warmup:g}), written-out correlation gradient, prefetched synthesis, {threads} thread(s)"
+    )
 
     recipes = {"previous": (previous, args.previous_threads, True), "current": (current, threads, False)}
     per_step: dict[str, list[float]] = {name: [] for name in recipes}
@@ -138,8 +148,10 @@ def main() -> None:
             cfg, n, old = recipes[name]
             wall, _ = _train(cfg, sampler, args.seed, n, old, args.chunk_steps)
             per_step[name].append(wall / args.chunk_steps)
-    print(f"\n| recipe | threads | steps | ms per step (chunks of {args.chunk_steps}) | median | "
-          "whole training, s (median x steps) |\n|---|---|---|---|---|---|")
+    print(
+        f"\n| recipe | threads | steps | ms per step (chunks of {args.chunk_steps}) | median | "
+        "whole training, s (median x steps) |\n|---|---|---|---|---|---|"
+    )
     whole = {}
     for name, (cfg, n, _) in recipes.items():
         med = statistics.median(per_step[name])
@@ -147,8 +159,10 @@ def main() -> None:
         chunks = ", ".join(f"{1000 * x:.0f}" for x in per_step[name])
         print(f"| {name} | {n} | {cfg.gen1_iterations} | {chunks} | {1000 * med:.0f} | {whole[name]:.0f} |")
     step_ratio = statistics.median(per_step["previous"]) / statistics.median(per_step["current"])
-    print(f"\nper step: {step_ratio:.2f}x; whole training: {whole['previous'] / whole['current']:.2f}x "
-          f"faster wall (target >= 2.5x)")
+    print(
+        f"\nper step: {step_ratio:.2f}x; whole training: {whole['previous'] / whole['current']:.2f}x "
+        f"faster wall (target >= 2.5x)"
+    )
     if args.full:
         print("\n| recipe | whole training wall s | process CPU s |\n|---|---|---|")
         walls = {}
