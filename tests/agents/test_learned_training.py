@@ -56,8 +56,14 @@ def test_toy_reference_returns():
 
 
 def test_ppo_set_learns_the_toy_and_beats_the_flat_mlp(tmp_path):
-    """4096 steps (2048 episodes): the set policy's training return rises past admit-all; the flat MLP's barely moves."""
-    runs = {a: train_ppo.train(train_ppo.Args(agent=a, timesteps=4096, out=str(tmp_path / a), **PPO_TOY))
+    """2048 steps (1024 episodes): the set policy's training return rises past admit-all; the flat MLP's barely moves.
+
+    An update every 64 steps at a 3e-3 rate: the margins of 4096 steps at 128 and 1e-3 (seed 0: a rise of
+    74 against 76, 51 above admit-all against 49) in half the steps and half the gradient steps; with the
+    candidate features zeroed the set policy ends below admit-all.
+    """
+    fast = {**PPO_TOY, "n_steps": 64, "batch_size": 64, "learning_rate": 3e-3}
+    runs = {a: train_ppo.train(train_ppo.Args(agent=a, timesteps=2048, out=str(tmp_path / a), **fast))
             for a in ("ppo-set", "ppo-mlp")}  # fmt: skip
     (set_first, set_last), (_, mlp_last) = (first_last(runs[a].episode_returns) for a in runs)
     admit_all = toy_return("all")
@@ -262,7 +268,9 @@ def test_a_set_where_no_fold_held_a_seed_out_is_refused_before_any_episode(tmp_p
 
     folds = _fold_set(tmp_path, [[0, 1], [0, 2]], env_id="LCD-Tiny-v0")
     with pytest.raises(ValueError, match="no fold held out episode seed 0"):
-        run_specs([EpisodeSpec(str(folds), "LR-1", 0)], tmp_path / "out", {"id": "LCD-Tiny-v0"}, progress=False)
+        run_specs(
+            [EpisodeSpec(str(folds), "LR-1", 0)], tmp_path / "out", {"id": "LCD-Tiny-v0"}, progress=False
+        )
     assert not (tmp_path / "out").exists()
 
 
@@ -292,7 +300,10 @@ def test_imitation_fits_the_oracle_on_toy_drives_and_generalises_to_unseen_ones(
     assert losses[-1] < 0.5 * losses[0] and len(held) == 200 and held[-1] < 0.5 * held[0]
     agent = ScorerAgent(scorer.eval())
     test_obs, test_labels = drives(range(1000, 1100))
-    hits = [(agent.act(o)[:-1][o["valid"] > 0.5] == lab[o["valid"] > 0.5]).mean() for o, lab in zip(test_obs, test_labels)]
+    hits = [
+        (agent.act(o)[:-1][o["valid"] > 0.5] == lab[o["valid"] > 0.5]).mean()
+        for o, lab in zip(test_obs, test_labels)
+    ]
     assert np.mean(hits) > 0.95
     assert all(agent.act(o)[-1] == 1 for o in test_obs[:5])  # the oracle's filter bit
 
@@ -310,7 +321,10 @@ def test_imitation_picks_its_epochs_leaving_one_training_seed_out():
     epochs, curve = train_imitation.select_epochs(drives, np.array(groups), args)
     assert len(curve) == 60 and 1 <= epochs <= 60 and curve[epochs - 1] == min(curve)
     assert curve[-1] < curve[0]  # the toy's rule carries over to a held-out seed
-    assert train_imitation.select_epochs(drives, np.zeros(30, int), args) == (60, [])  # one seed: nothing to hold out
+    assert train_imitation.select_epochs(drives, np.zeros(30, int), args) == (
+        60,
+        [],
+    )  # one seed: nothing to hold out
 
 
 def test_reinforce_and_imitation_args_refuse_counts_below_one():
