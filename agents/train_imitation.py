@@ -2,7 +2,9 @@
 
 The oracle admits exactly the candidates that overlap real change; its labels
 come from the simulator's ground truth (``env.unwrapped.candidate_truth()``),
-which exists for the training rooms and is never part of the observation. This
+which exists for the training rooms and is never part of the observation
+(``target="oracle-touch"`` imitates every candidate with a real pixel,
+``candidate_overlap() > 0``, the lifelong benchmark's best control). This
 agent fits the REINFORCE agent's network (:class:`~agents.policies.CandidateScorer`)
 to those labels with a class-weighted binary cross-entropy, so that on rooms
 it has never seen it admits what it judges real from the candidate features
@@ -33,6 +35,15 @@ from agents.policies import CandidateScorer
 from agents.train_reinforce import ScorerAgent, make_logger
 from agents.training import CommonArgs, TrainResult, make_env
 
+TARGETS = ("oracle", "oracle-touch")
+
+
+def target_labels(env: Any, target: str) -> np.ndarray:
+    """(K,) bool: the slots ``target`` admits, from the env's evaluation-only ground truth."""
+    if target == "oracle-touch":
+        return np.asarray(env.unwrapped.candidate_overlap()) > 0.0
+    return np.asarray(env.unwrapped.candidate_truth(), bool)
+
 
 @dataclass(frozen=True)
 class Args(CommonArgs):
@@ -50,9 +61,13 @@ class Args(CommonArgs):
     """Adam (L2) weight decay"""
     hidden: int = 64
     """width of the scorer"""
+    target: str = "oracle"
+    """the control imitated: oracle (candidates mostly on real change) or oracle-touch (any real pixel)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.target not in TARGETS:
+            raise ValueError(f"unknown imitation target {self.target!r}; valid: {', '.join(TARGETS)}")
         if self.epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {self.epochs}")
 
@@ -83,12 +98,12 @@ def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], 
             for i in range(drives):
                 if len(observations) >= args.timesteps:
                     return observations, labels, np.array(seeds)
-                truth = np.asarray(env.unwrapped.candidate_truth(), bool) & (obs["valid"] > 0.5)  # type: ignore[attr-defined]
+                truth = target_labels(env, args.target) & (obs["valid"] > 0.5)
                 observations.append(obs)
                 labels.append(truth)
                 seeds.append(seed)
                 bar.update()
-                if i + 1 < drives:  # on to the next drive, admitting as the oracle does (filter on)
+                if i + 1 < drives:  # on to the next drive, admitting as the target does (filter on)
                     obs, *_ = env.step(np.concatenate([truth, [True]]).astype(np.int8))
     finally:
         bar.close()

@@ -35,7 +35,9 @@ class CommonArgs:
     timesteps: int = 2048
     """environment steps (drives) to train for"""
     preset: str = "quick"
-    """quick -> LCD-v0, tiny -> LCD-Tiny-v0"""
+    """quick -> LCD-v0 (LCD-v1), tiny -> LCD-Tiny-v0 (LCD-Tiny-v1)"""
+    protocol: str = "v0"
+    """v0: the paper's one-generation protocol; v1: the lifelong benchmark (never trained on its evaluation seeds)"""
     out: str = "runs/agents/ppo-set"
     """run folder: model, sidecar model.json, TensorBoard logs, checkpoints, evaluations"""
     env: str = "lcd"
@@ -77,6 +79,17 @@ class CommonArgs:
         overlap = sorted(set(self.train_seeds) & set(self.eval_seeds))
         if overlap:
             raise ValueError(f"eval_seeds must be held out from train_seeds; both hold {overlap}")
+        if self.protocol not in ("v0", "v1"):
+            raise ValueError(f"protocol must be 'v0' or 'v1', got {self.protocol!r}")
+        if self.protocol == "v1":
+            from lcd_env.benchmark import EVALUATION_SEEDS
+
+            used = sorted((set(self.train_seeds) | set(self.eval_seeds)) & set(EVALUATION_SEEDS))
+            if used:
+                raise ValueError(
+                    f"seeds {used} are the benchmark's evaluation seeds (lcd_env/benchmark.py): nothing is trained "
+                    "or tuned on them; pick train_seeds and eval_seeds outside them"
+                )
 
     def check_extras(self) -> None:
         """``ValueError`` naming the extra to install when the progress bar or TensorBoard lacks its package."""
@@ -98,7 +111,7 @@ class CommonArgs:
             return TOY_ID, {"rounds": self.rounds or 2, "max_candidates": self.max_candidates or 64}
         import lcd_env  # noqa: F401  (registers the ids)
 
-        env_id = "LCD-Tiny-v0" if self.preset == "tiny" else "LCD-v0"
+        env_id = f"LCD-Tiny-{self.protocol}" if self.preset == "tiny" else f"LCD-{self.protocol}"
         spec = gym.spec(env_id)
         if spec.kwargs.get("preset") != self.preset:
             raise ValueError(f"no registered LCD id for preset {self.preset!r}; use tiny or quick")
