@@ -18,6 +18,14 @@ torch.set_num_threads(1)
 
 
 @pytest.fixture(scope="session")
-def gen1_cache(tmp_path_factory: pytest.TempPathFactory) -> str:
-    """One generation-1 detector cache for the whole session: each tiny room trains once."""
+def shared_gen1_cache(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """One generation-1 detector cache for the whole session: each tiny room trains once.
+
+    Under its own name for the directories whose ``gen1_cache`` is another (tests/reliability).
+    """
     return str(tmp_path_factory.mktemp("gen1-cache-shared"))
+
+
+@pytest.fixture(scope="session")
+def gen1_cache(shared_gen1_cache: str) -> str:
+    return shared_gen1_cache

@@ -13,7 +13,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import lcd_env  # noqa: F401  (registers the ids)
@@ -46,9 +46,10 @@ operation = st.one_of(
 
 
 @pytest.fixture(scope="module")
-def env(gen1_cache):
-    e = gym.make("LCD-Tiny-v0", workspace="living_room", test_group=1, max_candidates=K, cache_dir=gen1_cache,
-                 seed_pool=[0, 1], lifelong=FAST)  # fmt: skip
+def env(shared_gen1_cache):
+    # the session's cache, not tests/reliability's: the env tests cached these two rooms before
+    e = gym.make("LCD-Tiny-v0", workspace="living_room", test_group=1, max_candidates=K,
+                 cache_dir=shared_gen1_cache, seed_pool=[0, 1], lifelong=FAST)  # fmt: skip
     yield e
     e.close()
     print(f"\nenv fuzz: {FUZZ_COUNTS['sequences']} sequences, {FUZZ_COUNTS['operations']} operations")
@@ -61,7 +62,18 @@ def _check_run(env, steps_done: int) -> None:
     assert run.generation == 1 + steps_done  # one generation per completed step, none half there
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+ONES, ZEROS = np.ones(K + 1, np.int8), np.zeros(K + 1, np.int8)
+NAN = np.concatenate([np.zeros(K, np.float32), [np.nan]]).astype(np.float32)
+
+
+# Two explicit sequences hold every transition, whatever the 15 drawn ones hold (25 drawn ones missed a bad
+# action after the end in 19% of runs, a whole episode after a mid-episode reset in 59%; 15 in 25% and 61%):
+# a bad action mid-episode, the end, a bad and a valid action after it, a reset after the end to the other
+# room; a reset mid-episode, then a whole episode of the sb3 (float) and bool kinds.
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@example(ops=[("step", ONES), ("bad", NAN), ("step", ZEROS.astype(np.float32)), ("bad", np.ones(3, np.int8)),
+              ("step", ONES.astype(bool)), ("reset", 1)])  # fmt: skip
+@example(ops=[("step", ZEROS.astype(bool)), ("reset", 0), ("step", ONES.astype(np.float32)), ("step", ONES)])
 @given(ops=st.lists(operation, min_size=1, max_size=6))
 def test_any_action_sequence_works_or_raises_the_documented_error(env, ops):
     FUZZ_COUNTS["sequences"] += 1
