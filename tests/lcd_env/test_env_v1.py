@@ -18,7 +18,7 @@ from lcd_env.env import LIFELONG_V1
 FAST = {"retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
 
 
-@pytest.fixture()
+@pytest.fixture(scope="module")
 def v1_kwargs(env_cache: str) -> dict:
     return {"workspace": "living_room", "cache_dir": env_cache, "seed_pool": [0],
             "lifelong": {"threshold": 0.2, **FAST}}  # fmt: skip
@@ -57,8 +57,11 @@ def test_bad_v1_arguments_name_the_valid_ones(kwargs, message):
 
 
 def test_v1_passes_the_gymnasium_and_sb3_checkers(v1_kwargs):
-    env = gym.make("LCD-Tiny-v1", **{**v1_kwargs, "rounds": 1})  # one drive: the checkers reset often
+    env = gym.make("LCD-Tiny-v1", **{**v1_kwargs, "rounds": 1})  # one drive: Gymnasium's checker resets often
     gym_check_env(env.unwrapped)
+    env.close()
+    # sb3's at the id's two drives: its 10 steps end 5 episodes instead of 10 (8 resets, not 13)
+    env = gym.make("LCD-Tiny-v1", **v1_kwargs)
     sb3_check_env(env, warn=True)
     env.close()
 
@@ -77,8 +80,14 @@ def _final_info(kwargs: dict, seed: int = 0) -> dict:
     return {**info, "return": total}
 
 
-def test_v1_episode_ends_with_both_tests_and_average_precision(v1_kwargs):
-    info = _final_info(v1_kwargs)
+@pytest.fixture(scope="module")
+def v1_final(v1_kwargs: dict) -> dict:
+    """The last info of one episode in this process: what the two tests below check it against."""
+    return _final_info(v1_kwargs)
+
+
+def test_v1_episode_ends_with_both_tests_and_average_precision(v1_kwargs, v1_final):
+    info = v1_final
     for key in ("test_f_score", "test_average_precision", "test_seen_f_score", "test_seen_average_precision"):
         assert 0.0 <= info[key] <= 100.0, key
     assert "kb_rejected" in info and info["kb_rejected"] + info["kb_detected"] > 0
@@ -87,8 +96,8 @@ def test_v1_episode_ends_with_both_tests_and_average_precision(v1_kwargs):
     assert ap["return"] != info["return"]
 
 
-def test_v1_episodes_are_identical_across_processes(v1_kwargs):
-    here = _final_info(v1_kwargs)
+def test_v1_episodes_are_identical_across_processes(v1_kwargs, v1_final):
+    here = v1_final
     code = (
         "import json, sys; sys.path.insert(0, 'tests/lcd_env'); import lcd_env; "
         "from test_env_v1 import _final_info; "
