@@ -151,26 +151,34 @@ def test_render_is_a_four_panel_picture(tiny_kwargs):
     env.close()
 
 
-@pytest.mark.parametrize(
-    ("action", "message"),
-    [
-        (np.ones(5, np.int8), r"shape \(65,\)"),
-        (np.ones((65, 1), np.int8), r"shape \(65,\)"),
-        (np.full(65, 0.5, np.float32), "entries must be 0 or 1"),
-        (np.full(65, np.nan, np.float32), "entries must be 0 or 1"),
-        (np.full(65, 2, np.int64), "entries must be 0 or 1"),
-        (np.array(["1"] * 65), "dtype"),
-        ([[1, 0], [1]], "0/1 array"),
-    ],
-)
-def test_bad_actions_raise_value_error_with_the_space(tiny_kwargs, action, message):
+BAD_ACTIONS = [
+    (np.ones(5, np.int8), r"shape \(65,\)"),
+    (np.ones((65, 1), np.int8), r"shape \(65,\)"),
+    (np.full(65, 0.5, np.float32), "entries must be 0 or 1"),
+    (np.full(65, np.nan, np.float32), "entries must be 0 or 1"),
+    (np.full(65, 2, np.int64), "entries must be 0 or 1"),
+    (np.array(["1"] * 65), "dtype"),
+    ([[1, 0], [1]], "0/1 array"),
+]
+
+
+def test_bad_actions_raise_value_error_with_the_space(tiny_kwargs):
+    """Every bad action in turn on one live episode: each raises, naming the space, and leaves the observation
+    (the drive's step and generation in it) as it was; then a valid action is the episode's first step."""
     env = gym.make("LCD-Tiny-v0", **tiny_kwargs)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=message) as err:
-        env.unwrapped.step(action)
-    assert "MultiBinary(65)" in str(err.value)
-    obs, reward, *_ = env.unwrapped.step(np.zeros(65, np.int8))  # the episode is intact
-    assert np.isfinite(reward)
+    raw = env.unwrapped
+    before = raw._observation()
+    for action, message in BAD_ACTIONS:
+        with pytest.raises(ValueError, match=message) as err:
+            raw.step(action)
+        assert "MultiBinary(65)" in str(err.value)
+        after = raw._observation()
+        for key in before:
+            np.testing.assert_array_equal(after[key], before[key], err_msg=f"{key} after {action!r}")
+        assert raw.run.generation == 1
+    obs, reward, terminated, _, info = raw.step(np.zeros(65, np.int8))  # the episode is intact
+    assert np.isfinite(reward) and not terminated and info["generation"] == 2
     env.close()
 
 
@@ -190,8 +198,9 @@ def test_step_before_reset_and_after_the_end_raise(tiny_kwargs):
 
 def test_reset_options(tiny_kwargs):
     env = gym.make("LCD-Tiny-v0", **tiny_kwargs)
-    _, info = env.reset(seed=0, options={"workspace": "corridor", "test_group": 1})
-    assert info["dataset"] == "COR-1"
+    # the convenience store: a room whose generation 1 tests/agents cached (test_learned_lcd's seed draws)
+    _, info = env.reset(seed=0, options={"workspace": "convenience_store", "test_group": 1})
+    assert info["dataset"] == "CS-1"
     with pytest.raises(ValueError, match="unknown reset options"):
         env.reset(seed=0, options={"room": "x"})
     with pytest.raises(ValueError, match="unknown workspace"):
