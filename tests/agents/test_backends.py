@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 
 from agents.backends import Backend
@@ -17,8 +19,20 @@ def kw(gen1_cache):
 
 
 @pytest.fixture(scope="module")
-def inprocess(kw, tmp_path_factory):
-    return run_specs(GRID, tmp_path_factory.mktemp("inprocess"), kw, progress=False)
+def inprocess_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("inprocess")
+
+
+@pytest.fixture(scope="module")
+def inprocess(kw, inprocess_dir):
+    return run_specs(GRID, inprocess_dir, kw, progress=False)
+
+
+def _copy_records(specs, src, dst) -> None:
+    """The records an in-process run wrote for ``specs``, where a comparison in ``dst`` reads them."""
+    for spec in specs:
+        spec.path(dst).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(spec.path(src), spec.path(dst))
 
 
 def test_the_process_pool_gives_the_in_process_numbers(inprocess, kw, tmp_path):
@@ -32,11 +46,11 @@ def test_ray_gives_the_in_process_numbers(inprocess, kw, tmp_path):
     assert run_specs(GRID, tmp_path, kw, progress=False, backend=Backend("ray", workers=2)) == inprocess
 
 
-def test_an_interrupted_comparison_resumes_without_redoing_episodes(inprocess, kw, tmp_path):
-    done = run_specs(GRID[:2], tmp_path, kw, progress=False)  # the run that was cut short
+def test_an_interrupted_comparison_resumes_without_redoing_episodes(inprocess, inprocess_dir, kw, tmp_path):
+    _copy_records(GRID[:2], inprocess_dir, tmp_path)  # the run that was cut short: its first two episodes
     stamps = {s: s.path(tmp_path).stat().st_mtime_ns for s in GRID[:2]}
     resumed = run_specs(GRID, tmp_path, kw, progress=False, backend=Backend("pool", workers=2))
-    assert resumed == inprocess and resumed[:2] == done
+    assert resumed == inprocess
     assert {s: s.path(tmp_path).stat().st_mtime_ns for s in GRID[:2]} == stamps  # read, not rerun
     GRID[3].path(tmp_path).write_text('{"agent": ')  # a record cut short by hand
     with pytest.raises(ValueError, match=r"seed0\.json: not a readable episode record .*delete it to rerun"):
@@ -58,15 +72,20 @@ def test_bad_backend_settings_are_named(kwargs, match):
 
 
 def test_a_record_made_under_other_settings_is_refused_and_an_old_one_read_with_a_warning(
-    inprocess, kw, tmp_path
+    inprocess, inprocess_dir, kw, tmp_path
 ):
     import json
 
+    _copy_records(GRID[:1], inprocess_dir, tmp_path)  # a record the in-process comparison made
     (rec,) = run_specs(GRID[:1], tmp_path, kw, progress=False)
+    assert rec == inprocess[0]
     assert rec["provenance"]["env"]["rounds"] == 1 and "cache_dir" not in rec["provenance"]["env"]
     other = {**kw, "lifelong": {**FAST, "retrain_iterations": 5}}
-    with pytest.raises(ValueError, match=r"seed0\.json: this episode was recorded under other settings "
-                       r"\(env: recorded .*'retrain_iterations': 4.*now .*'retrain_iterations': 5"):
+    with pytest.raises(
+        ValueError,
+        match=r"seed0\.json: this episode was recorded under other settings "
+        r"\(env: recorded .*'retrain_iterations': 4.*now .*'retrain_iterations': 5",
+    ):
         run_specs(GRID[:1], tmp_path, other, progress=False)
     with pytest.raises(ValueError, match=r"threads: recorded 1, now 2"):
         run_specs(GRID[:1], tmp_path, kw, progress=False, backend=Backend(threads=2))
@@ -86,9 +105,17 @@ def test_provenance_names_the_learned_model_file_a_seed_uses(tmp_path):
         fold = tmp_path / f"fold{k}"
         fold.mkdir()
         (fold / "model.pt").write_bytes(b"weights %d" % k)
-        (fold / "model.json").write_text(json.dumps(
-            {"format": "lcd.agent/1", "agent": "reinforce", "model_file": "model.pt", "env_id": "LCD-v0",
-             "train_seeds": train}))
+        (fold / "model.json").write_text(
+            json.dumps(
+                {
+                    "format": "lcd.agent/1",
+                    "agent": "reinforce",
+                    "model_file": "model.pt",
+                    "env_id": "LCD-v0",
+                    "train_seeds": train,
+                }
+            )
+        )
     kw = {"id": "LCD-v0", "cache_dir": "a", "rounds": 1}
     p0 = provenance(EpisodeSpec(str(tmp_path), "LR-1", 0), kw, 1)
     p1 = provenance(EpisodeSpec(str(tmp_path), "LR-1", 1), {**kw, "cache_dir": "b"}, 1)
