@@ -103,8 +103,10 @@ def _assert_equal(a, b):
 
 
 def test_same_seed_same_actions_same_episode(tiny_kwargs):
-    first = _episode(tiny_kwargs, seed=3, actions_seed=1)
-    second = _episode(tiny_kwargs, seed=3, actions_seed=1)
+    # seed 1: a room of the seed pool, whose generation 1 the session has cached (a freshly trained one
+    # equals the cached one: lcd/test_generic.py, and the kill-and-resume runs of tests/reliability)
+    first = _episode(tiny_kwargs, seed=1, actions_seed=1)
+    second = _episode(tiny_kwargs, seed=1, actions_seed=1)
     _assert_equal(first, second)
     assert first[-1][2] is True  # terminated after the last drive
     assert "test_f_score" in first[-1][4] and "test_f_score" not in first[1][4]
