@@ -56,12 +56,17 @@ def test_bad_v1_arguments_name_the_valid_ones(kwargs, message):
         LifelongChangeDetectionEnv(**{"preset": "tiny", **kwargs})
 
 
-def test_v1_passes_the_gymnasium_and_sb3_checkers(v1_kwargs):
-    env = gym.make("LCD-Tiny-v1", **{**v1_kwargs, "rounds": 1})  # one drive: Gymnasium's checker resets often
+def test_v1_passes_the_gymnasium_checker(v1_kwargs):
+    env = gym.make("LCD-Tiny-v1", **{**v1_kwargs, "rounds": 1})  # one drive: the checker resets often
     gym_check_env(env.unwrapped)
     env.close()
-    # sb3's at the id's two drives: its 10 steps end 5 episodes instead of 10 (8 resets, not 13)
-    env = gym.make("LCD-Tiny-v1", **v1_kwargs)
+
+
+# sb3's checker: the same class, spaces and calls as LCD-Tiny-v0's, which test_env.py::test_sb3_check_env
+# checks in the default run; v1's reset and step conventions: the Gymnasium checker above. About 25 s here.
+@pytest.mark.slow
+def test_v1_passes_the_sb3_checker(v1_kwargs):
+    env = gym.make("LCD-Tiny-v1", **v1_kwargs)  # the id's two drives: its 10 steps end 5 episodes, not 10
     sb3_check_env(env, warn=True)
     env.close()
 
