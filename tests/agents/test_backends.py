@@ -126,14 +126,18 @@ def test_provenance_names_the_learned_model_file_a_seed_uses(tmp_path):
     assert "model" not in provenance(EpisodeSpec("paper", "LR-1", 0), kw, 1)
 
 
-def test_generation1_is_trained_once_per_room_before_parallel_episodes(kw, tmp_path):
+def test_generation1_is_trained_once_per_room_before_parallel_episodes(inprocess, kw, tmp_path):
+    """In a cache holding what the comparisons above trained (the living room of seed 0) that room is found,
+    the corridor of seed 3 trained: each room once, whatever the datasets of the room."""
     from agents.backends import warm_generation1
 
     cache = tmp_path / "cache"
-    specs = [("paper", "LR-1", 3), ("oracle", "LR-2", 3), ("paper", "COR-1", 3)]
+    shutil.copytree(kw["cache_dir"], cache)
+    before = {f.name: f.stat().st_mtime_ns for f in cache.glob("gen1-*.pt")}
+    specs = [("paper", "LR-1", 0), ("oracle", "LR-2", 0), ("paper", "COR-1", 3)]
     assert warm_generation1(specs, {**kw, "cache_dir": str(cache)}, progress=False) == 2  # LR and COR rooms
-    files = sorted(cache.glob("gen1-*.pt"))
-    assert len(files) == 2
-    stamps = [f.stat().st_mtime_ns for f in files]
+    stamps = {f.name: f.stat().st_mtime_ns for f in cache.glob("gen1-*.pt")}
+    assert len(stamps) == len(before) + 1  # the corridor's
+    assert {n: stamps[n] for n in before} == before  # the living room's: found, not retrained
     assert warm_generation1(specs, {**kw, "cache_dir": str(cache)}, progress=False) == 2
-    assert [f.stat().st_mtime_ns for f in sorted(cache.glob("gen1-*.pt"))] == stamps  # found, not retrained
+    assert {f.name: f.stat().st_mtime_ns for f in cache.glob("gen1-*.pt")} == stamps  # found, not retrained
