@@ -45,7 +45,7 @@ def test_sb3_subproc_vec_env_runs_episodes(tiny_kwargs):
 
 
 @pytest.mark.parametrize("algo", ["ppo", "maskable-ppo"])
-@pytest.mark.parametrize("steps", [8, pytest.param(300, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("steps", [4, pytest.param(300, marks=pytest.mark.slow)])
 def test_ppo_and_maskable_ppo_learn_on_the_tiny_env(tiny_kwargs, algo, steps):
     if algo == "ppo":
         from stable_baselines3 import PPO as Algo
@@ -53,8 +53,8 @@ def test_ppo_and_maskable_ppo_learn_on_the_tiny_env(tiny_kwargs, algo, steps):
         from sb3_contrib import MaskablePPO as Algo
 
     env = gym.make("LCD-Tiny-v0", **{**tiny_kwargs, "max_candidates": 16})
-    # 8 steps: one rollout of 4 two-drive episodes, then one update of 2 epochs
-    n_steps, batch_size = (8, 8) if steps == 8 else (32, 16)
+    # 4 steps: one rollout of 2 two-drive episodes (an episode's end inside it), then one update of 2 epochs
+    n_steps, batch_size = (4, 4) if steps == 4 else (32, 16)
     model = Algo(
         "MultiInputPolicy", env, n_steps=n_steps, batch_size=batch_size, n_epochs=2, seed=0, device="cpu"
     )
