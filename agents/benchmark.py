@@ -382,8 +382,17 @@ def write(summary: dict[str, Any], records: Sequence[dict[str, Any]], to: Path, 
     paths[0].write_text(table_markdown(summary))
     paths[1].write_text(json.dumps(summary, indent=1, allow_nan=True))
     v = summary["variant"]
-    main_policies = ("paper", "oracle", "oracle-touch", "anti-oracle")
-    paths.append(generations_figure([r for r in records if r["variant"] == v and r["policy"] in main_policies],
+    shown = [
+        r
+        for r in records
+        if r["variant"] == v and r["policy"] in ("paper", "oracle", "oracle-touch", "anti-oracle")
+    ]
+    per_policy: dict[str, set[tuple[str, int]]] = defaultdict(set)
+    for r in shown:
+        per_policy[r["policy"]].add((r["dataset"], int(r["seed"])))
+    common = set.intersection(*per_policy.values()) if per_policy else set()
+    # every line over the same episodes (the units every policy shown holds), so generation 1 coincides
+    paths.append(generations_figure([r for r in shown if (r["dataset"], int(r["seed"])) in common],
                                     to / "generations.png", command))  # fmt: skip
     paths.append(dose_figure(summary, to / "dose_response.png", command))
     if summary["filter"]:
