@@ -22,6 +22,7 @@ from typing import Any
 import torch
 
 from lcd.data.types import Dataset, Round
+from lcd.detect.cache import cache_bytes_per_pair
 from lcd.detect.checkpoint import load_checkpoint
 from lcd.detect.config import detector_config
 from lcd.faults import ENV_KILL, ENV_TRACE
@@ -35,6 +36,9 @@ CFG = lifelong_config(
     filter_min_positives=2, retrain_iterations=10, filter_epochs=1,
 )  # fmt: skip
 DET_CFG = dataclasses.replace(detector_config("tiny"), retrain_iterations=10)  # as LifelongRun makes it
+# The forkserver imports this module: the detector's feature shapes (a trace of the model, memoised per
+# process, ~0.3 s) are traced once there, and every child forked from it finds them instead of tracing again.
+cache_bytes_per_pair(DET_CFG)
 SEED = 0
 CHILD_TIMEOUT = 300.0  # seconds; a child that hangs fails its test instead of the suite
 
