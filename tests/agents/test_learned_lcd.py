@@ -26,14 +26,18 @@ def one_thread():
 
 
 def lcd_args(trainer, gen1_cache: str, out: str, **kwargs):
+    kwargs = {"timesteps": 4, "eval_freq": 4, "checkpoint_freq": 4, **kwargs}
     return trainer.Args(preset="tiny", workspace="living_room", train_seeds=(0, 1), eval_seeds=(EVAL_SEED,),
-                        lifelong=FAST, cache_dir=gen1_cache, out=out, timesteps=4, eval_freq=4,
-                        checkpoint_freq=4, progress_bar=False, tensorboard=False, **kwargs)  # fmt: skip
+                        lifelong=FAST, cache_dir=gen1_cache, out=out, progress_bar=False, tensorboard=False,
+                        **kwargs)  # fmt: skip
 
 
 def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, capsys):
-    res = train_ppo.train(lcd_args(train_ppo, gen1_cache, str(tmp_path), agent="ppo-set", n_steps=4,
-                                   batch_size=4, n_epochs=1))  # fmt: skip
+    # one 2-drive episode, one update, one evaluation and one checkpoint at its end
+    steps = {"timesteps": 2, "eval_freq": 2, "checkpoint_freq": 2, "n_steps": 2, "batch_size": 2}
+    res = train_ppo.train(
+        lcd_args(train_ppo, gen1_cache, str(tmp_path), agent="ppo-set", n_epochs=1, **steps)
+    )
     meta = json.loads(res.sidecar.read_text())
     assert (
         meta["env_id"] == "LCD-Tiny-v0"
@@ -41,8 +45,9 @@ def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, ca
         and meta["eval_seeds"] == [EVAL_SEED]
     )
     assert meta["env_kwargs"]["lifelong"] == FAST and meta["env_kwargs"]["seed_pool"] == [0, 1]
-    assert len(res.episode_returns) == 2  # 4 steps of 2-drive episodes
-    assert (tmp_path / "eval" / "evaluations.npz").is_file() and (tmp_path / "checkpoints").is_dir()
+    assert len(res.episode_returns) == 1  # 2 steps of a 2-drive episode
+    assert (tmp_path / "eval" / "evaluations.npz").is_file()
+    assert [p.name for p in (tmp_path / "checkpoints").iterdir()] == ["model_2_steps.zip"]
     rc = main(["run", "--agent", str(tmp_path), "--preset", "tiny", "--workspace", "living_room",
                "--seed", str(EVAL_SEED), "--rounds", "1", "--cache", gen1_cache])  # fmt: skip
     captured = capsys.readouterr()
