@@ -93,15 +93,16 @@ def test_pool_seeds_repeat_replays_the_episode_and_keeps_the_draws(gen1_cache):
     try:
         with pytest.raises(RuntimeError, match="nothing to repeat"):
             env.reset(options={"repeat": True})
-        # draw seed 54: the replayed episode in the convenience store (seed 0), the next three draws in
-        # the living room (seeds 1, 1, 0; groups 1, 2, 1), rooms whose generation 1 the other tests cache
+        # draw seed 54: the replayed episode in the convenience store (seed 0), the next two draws in
+        # the living room (seed 1, groups 1 and 2), rooms whose generation 1 the other tests cache
         obs, info = env.reset(seed=54)
         again, info2 = env.reset(options={"repeat": True})
         assert (info2["dataset"], info2["seed"]) == (info["dataset"], info["seed"])
         for key in obs:
             assert (obs[key] == again[key]).all(), key
         plain.reset(seed=54)
-        for _ in range(3):  # the replay left the draw of the next episodes where it was
+        for _ in range(2):  # the replay left the draw of the next episodes where it was (a replay that
+            # moves the generator already fails the first: LR-2 drawn for LR-1)
             assert env.reset()[1]["dataset"] == plain.reset()[1]["dataset"]
             assert env.unwrapped.episode_seed == plain.unwrapped.episode_seed
     finally:
