@@ -209,28 +209,15 @@ def filter_table(
 def validation_agreement(
     idx: dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]], variant: str, score: str
 ) -> dict[str, float]:
-    """Per validation score: Spearman's rho between the final validation score and the final test ``score``
-    across the policies of one episode unit (dataset and seed), averaged over the units (a reward agrees
-    with the test when it ranks the policies of one room as the test does)."""
-    from scipy.stats import spearmanr
+    """Per validation score (first validation drive): Spearman's rho between the final validation score and
+    the final test ``score`` across the policies of one episode unit, averaged over the units
+    (``agents.benchmark_validation``'s rank agreement)."""
+    from agents.benchmark_validation import SETTINGS, agreement
 
-    units: dict[tuple[str, int], list[dict[str, Any]]] = defaultdict(list)
-    for (v, _), recs in idx.items():
-        if v == variant:
-            for u, r in recs.items():
-                units[u].append(r)
-    out: dict[str, float] = {}
-    for val in (SECONDARY_SCORE, PRIMARY_SCORE):
-        rhos = []
-        for rs in units.values():
-            if len(rs) < 3:
-                continue
-            x = [float(r["generations"][-1]["validation"][val]) for r in rs]
-            y = [_test(r, score) for r in rs]
-            if len(set(x)) > 1 and len(set(y)) > 1:
-                rhos.append(float(spearmanr(x, y).statistic))
-        out[val] = float(np.mean(rhos)) if rhos else math.nan
-    return out
+    recs = [r for (v, _), rs in idx.items() if v == variant for r in rs.values()]
+    if not recs:
+        return {SECONDARY_SCORE: math.nan, PRIMARY_SCORE: math.nan}
+    return {key: a.rank_rho for (_, key, which), a in zip(SETTINGS, agreement(recs, score)) if which == "first"}
 
 
 def _policy_means(

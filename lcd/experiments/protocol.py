@@ -9,7 +9,11 @@ precision. A *variant* is a named set of ``LifelongConfig`` overrides
 (``protocol=v1`` stands for the lifelong benchmark's, ``PROTOCOL_OVERRIDES``);
 a *policy* is one of ``POLICIES``. Records::
 
-    OUT/records/<dataset>_seed<k>_<variant>_<policy>.json   one episode (resumable: skipped when present)
+    OUT/records/<dataset>_seed<k>_<variant>_<policy>[_val<n>].json   one episode (resumable: skipped when present)
+
+``--validation-drives N`` (N > 1) scores every generation on N validation drives, pooled
+(``validation``) and each alone (``validation_each``), for measuring which validation setting
+agrees best with the test score (``python -m lcd.experiments.validation_agreement``).
 
 Run::
 
@@ -79,12 +83,14 @@ class Episode:
     policy: str
     drives: int
     preset: str
+    validation_drives: int = 1
 
     @property
     def name(self) -> str:
         from lcd.experiments.datasets import dataset_name
 
-        return f"{dataset_name(self.kind, self.group)}_seed{self.seed}_{self.variant}_{self.policy}"
+        val = f"_val{self.validation_drives}" if self.validation_drives > 1 else ""
+        return f"{dataset_name(self.kind, self.group)}_seed{self.seed}_{self.variant}_{self.policy}{val}"
 
 
 def _policy(name: str, run: LifelongRun) -> AdmissionPolicy:
@@ -142,7 +148,8 @@ def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknow
     start = time.time()
     cfg = lifelong_config(ep.preset, **dict(ep.overrides))
     with Workspace(ep.kind, seed=ep.seed, preset=ep.preset) as ws:
-        ds = ws.dataset(ep.group, extra_rounds=ep.drives - 1, seen_test=True)
+        ds = ws.dataset(ep.group, extra_rounds=ep.drives - 1, seen_test=True,
+                        validation_drives=ep.validation_drives)  # fmt: skip
     run_dir = out / "runs" / ep.name
     with LifelongRun(run_dir, ds, cfg, seed=ep.seed, cache_dir=cache) as run:
         results = run.run(_policy(ep.policy, run))
@@ -158,6 +165,7 @@ def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknow
         "policy": ep.policy,
         "drives": ep.drives,
         "preset": ep.preset,
+        **({"validation_drives": ep.validation_drives} if ep.validation_drives > 1 else {}),
         "lifelong": cfg.to_dict(),
         "generations": gens,
         "gen1_sha256": gen1_digest,
@@ -284,6 +292,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="NAME=key=value,... LifelongConfig overrides (repeatable; default: v0, negative, balanced)",
     )
     p.add_argument("--preset", default="quick")
+    p.add_argument("--validation-drives", type=int, default=1,
+                   help="validation drives scored every generation, pooled and each alone (default 1)")  # fmt: skip
     p.add_argument("--cache", default="runs/cache")
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--summary", action="store_true", help="print the table of the records in OUT and exit")
@@ -307,6 +317,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for path in draw_figures(recs, args.figures, _command()):
             print(path)
         return 0
+    if args.validation_drives < 1:
+        p.error(f"--validation-drives must be >= 1, got {args.validation_drives}")
     policies = args.policies.split(",")
     for name in policies:
         try:
@@ -319,7 +331,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             lifelong_config(args.preset, **ov)
         except ValueError as exc:
             p.error(f"variant {name!r}: {exc}")
-    eps = [Episode(kind, group, int(s), v, tuple(sorted(ov.items())), pol, args.drives, args.preset)
+    eps = [Episode(kind, group, int(s), v, tuple(sorted(ov.items())), pol, args.drives, args.preset,
+                   args.validation_drives)
            for kind, group in parse_datasets(args.datasets) for s in args.seeds.split(",")
            for v, ov in variants.items() for pol in policies]  # fmt: skip
     todo = [e for e in eps if not (args.out / "records" / f"{e.name}.json").exists()]

@@ -76,16 +76,21 @@ class GenerationResult:
     generic_kept: int
     kb_counts: dict[str, int]
     test_seen: Scores | None = None  # the held-out placement of the learnt group (when the dataset has one)
+    validation_each: tuple[Scores, ...] | None = None  # each validation drive alone (when there are several)
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready; ``test_seen`` only when scored, and no score's AP when None (so records of
-        datasets without a seen-group test read as before)."""
+        """JSON-ready; ``test_seen`` and ``validation_each`` only when scored, and no score's AP when
+        None (so records of datasets without a seen-group test or extra validation drives read as before)."""
         d = asdict(self)
         for key in ("validation", "test", "test_seen"):
             value = getattr(self, key)
             d[key] = None if value is None else _scores_json(value)
         if d["test_seen"] is None:
             del d["test_seen"]
+        if self.validation_each is None:
+            del d["validation_each"]
+        else:
+            d["validation_each"] = [_scores_json(s) for s in self.validation_each]
         return d
 
 
@@ -221,6 +226,8 @@ class LifelongRun:
                     d["test"] = None if d["test"] is None else Scores(**d["test"])
                     if d.get("test_seen") is not None:
                         d["test_seen"] = Scores(**d["test_seen"])
+                    if d.get("validation_each") is not None:
+                        d["validation_each"] = tuple(Scores(**v) for v in d["validation_each"])
                     out.append(GenerationResult(**d))
                 except (json.JSONDecodeError, KeyError, TypeError) as exc:
                     raise ValueError(f"{path} line {number}: not a generation's metrics ({exc!r})") from None
@@ -460,19 +467,23 @@ class LifelongRun:
 
     def evaluate_validation(self) -> Scores:
         """The current detector on every validation drive, pooled over their pixels."""
+        return self._evaluate_validations()[0]
+
+    def _evaluate_validations(self) -> tuple[Scores, tuple[Scores, ...] | None]:
+        """The validation drives pooled over their pixels, and (when there are several) each alone."""
         rounds = self.dataset.validations
         if len(rounds) == 1:
-            return self.evaluate(rounds[0].name)
+            return self.evaluate(rounds[0].name), None
         aligned = [self.aligned(r.name) for r in rounds]
-        prob = np.concatenate([predict(self.model, a.pairs.ref, a.pairs.live, ref_cache=self._ref_maps)
-                               for a in aligned])  # fmt: skip
+        probs = [predict(self.model, a.pairs.ref, a.pairs.live, ref_cache=self._ref_maps) for a in aligned]
         pooled = AlignedRound(
             "+".join(a.name for a in aligned),
             PairBatch.concat([a.pairs for a in aligned]),
             tuple(x for a in aligned for x in a.alignments),
             all(a.labelled for a in aligned),
         )
-        return score_probabilities(prob, pooled, self.cfg.threshold)
+        each = tuple(score_probabilities(p, a, self.cfg.threshold) for p, a in zip(probs, aligned))
+        return score_probabilities(np.concatenate(probs), pooled, self.cfg.threshold), each
 
     def _score_seen(self) -> Scores | None:
         seen = self.dataset.test_seen
@@ -483,11 +494,12 @@ class LifelongRun:
         kept, _ = generic_priors(self.kb, g)
         now, before = self.kb_counts(g), (self.kb_counts(g - 1) if g > 1 else {})
         added = {k: now[k] - before.get(k, 0) for k in ("prior", "detected")}
+        validation, validation_each = self._evaluate_validations()
         result = GenerationResult(
             generation=g,
             round_name=round_name,
             policy=policy,
-            validation=self.evaluate_validation(),
+            validation=validation,
             test=self.evaluate(self.dataset.test.name) if self.evaluate_test else None,
             candidates=int(note.get("candidates", 0)),
             admitted=added["detected"] if g > 1 else 0,
@@ -497,6 +509,7 @@ class LifelongRun:
             generic_kept=len(kept),
             kb_counts=now,
             test_seen=self._score_seen(),
+            validation_each=validation_each,
         )
         self.results.append(result)
         self._write_metrics()

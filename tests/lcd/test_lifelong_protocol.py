@@ -195,5 +195,17 @@ def test_several_validation_drives_are_pooled_into_one_score(dataset, cache, tmp
         want = pooled_scores(prob > NEGATIVE.threshold, change, valid)
         assert got.f_score == pytest.approx(want.f_score)
         assert got.average_precision == pytest.approx(average_precision(prob, change, valid))
+        each = run.results[-1].validation_each  # each drive alone, for the validation-setting study
+        assert each is not None and len(each) == 2
+        n = len(a.pairs.change)
+        assert each[0].average_precision == pytest.approx(average_precision(prob[:n], a.pairs.change, a.pairs.valid))
+        assert each[1].f_score == pytest.approx(
+            pooled_scores(prob[n:] > NEGATIVE.threshold, b.pairs.change, b.pairs.valid).f_score)  # fmt: skip
+        line = run.results[-1].to_json()
+        assert [v["f_score"] for v in line["validation_each"]] == [e.f_score for e in each]
+    with LifelongRun(tmp_path, two, NEGATIVE, seed=0, cache_dir=cache) as again:  # resumed from metrics.jsonl
+        assert again.results[-1].validation_each == each
     ident = json.loads((tmp_path / "run.json").read_text())
     assert ident["validation"] == ["val_group2", "val_group2_2"]
+    with LifelongRun(tmp_path / "one", dataset, NEGATIVE, seed=0, cache_dir=cache) as one:
+        assert "validation_each" not in one.results[-1].to_json()  # one drive: records read as before

@@ -76,3 +76,21 @@ def test_summary_and_figures_from_records(tmp_path):
     assert main([str(tmp_path), "--figures", str(tmp_path / "fig")]) == 0
     assert (tmp_path / "fig" / "generations.png").stat().st_size > 10_000
     assert (tmp_path / "fig" / "dose_response.png").stat().st_size > 10_000
+
+
+def test_several_validation_drives_score_each_and_name_the_episode(tmp_path, capsys):
+    from lcd.experiments.protocol import Episode, run_episode
+
+    with pytest.raises(SystemExit) as exc:
+        main([str(tmp_path), "--validation-drives", "0"])
+    assert exc.value.code == 2 and "--validation-drives must be >= 1" in capsys.readouterr().err
+    ep = Episode("living_room", 1, 0, "v1", (), "paper", 2, "tiny", validation_drives=2)
+    assert ep.name == "LR-1_seed0_v1_paper_val2"
+    assert Episode("living_room", 1, 0, "v1", (), "paper", 2, "tiny").name == "LR-1_seed0_v1_paper"
+    rec = run_episode(ep, tmp_path, str(tmp_path / "cache"))
+    assert rec["validation_drives"] == 2
+    assert json.loads((tmp_path / "records" / f"{ep.name}.json").read_text()) == rec
+    assert len(rec["generations"]) == 3  # generation 1, then one a drive
+    for gen in rec["generations"]:
+        assert len(gen["validation_each"]) == 2
+        assert all(0.0 <= v[k] <= 1.0 for v in gen["validation_each"] for k in ("f_score", "average_precision"))
