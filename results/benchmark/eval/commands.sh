@@ -18,10 +18,11 @@ $P --datasets $FIRST --policies paper,anti-oracle,oracle-touch --variant "$V1"
 # 2. the noise floor (the paper's policy with other retraining noise) and the plain oracle
 $P --datasets $FIRST --policies paper --variant 'v1-salt1=protocol=v1,retrain_seed=1'
 $P --datasets $FIRST --policies oracle --variant "$V1"
-# 3. the rooms' other dataset
-$P --datasets $SECOND --policies paper,anti-oracle,oracle-touch,oracle --variant "$V1"
-$P --datasets $SECOND --policies paper --variant 'v1-salt1=protocol=v1,retrain_seed=1'
-# 4. the filter: the paper's policy without it, over the 8 datasets
+# 3. the filter: the paper's policy on the rooms' other dataset, then without the filter over the 8 datasets
+$P --datasets $SECOND --policies paper --variant "$V1"
 $P --datasets $ALL --policies paper-no-filter --variant "$V1"
-# 5. dose-response: the oracle with a share of its bits flipped
+# 4. dose-response: the oracle with a share of its bits flipped
 $P --datasets $FIRST --policies noisy-oracle:0.1,noisy-oracle:0.3,noisy-oracle:0.5,noisy-oracle:0.7,noisy-oracle:0.9 --variant "$V1"
+# 5. (beyond the issue's bars) the controls and the noise floor on the rooms' other dataset
+$P --datasets $SECOND --policies anti-oracle,oracle-touch,oracle --variant "$V1"
+$P --datasets $SECOND --policies paper --variant 'v1-salt1=protocol=v1,retrain_seed=1'
