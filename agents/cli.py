@@ -133,9 +133,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import lcd_env  # noqa: F401  (registers the ids)
-    from agents.backends import quiet_v0_notice
+    from agents.evaluation.backends import quiet_v0_notice
     from agents.baselines import make_baseline
-    from agents.episode import episode_table, run_episode
+    from agents.evaluation.episode import episode_table, run_episode
 
     env_id = _env_id(args.preset, args.protocol)
     quiet_v0_notice()
@@ -195,8 +195,8 @@ def _env_id(preset: str, protocol: str) -> str:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from agents.backends import Backend
-    from agents.compare import EpisodeSpec, run_specs, summarise, write_outputs
+    from agents.evaluation.backends import Backend
+    from agents.evaluation.compare import EpisodeSpec, run_specs, summarise, write_outputs
     from lcd.experiments.datasets import parse_datasets
     from lcd.experiments.paper import parse_seeds
     from lcd.sim.config import WORKSPACE_CODES

@@ -13,7 +13,7 @@ ones. The configurations run in interleaved rounds (``--repeats``) and the
 medians are reported: episodes per minute and the 2-worker / 1-worker ratio
 per backend (target: at least 1.8x). Ray's start-up is timed apart and left
 out. Each episode holds one torch and one OpenCV thread
-(``agents.backends._set_threads``).
+(``agents.evaluation.backends._set_threads``).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from agents.backends import Backend
-from agents.compare import EpisodeSpec, run_specs
+from agents.evaluation.backends import Backend
+from agents.evaluation.compare import EpisodeSpec, run_specs
 
 FAST = {"threshold": 0.2}
 

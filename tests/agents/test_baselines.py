@@ -12,8 +12,8 @@ import pytest
 import lcd_env  # noqa: F401  (registers the ids)
 from agents.baselines import BASELINES, Agent, episode_env_kwargs, make_baseline
 from agents.cli import main
-from agents.compare import EpisodeSpec, run_specs, summarise, table_markdown, write_outputs
-from agents.episode import episode_table, run_episode
+from agents.evaluation.compare import EpisodeSpec, run_specs, summarise, table_markdown, write_outputs
+from agents.evaluation.episode import episode_table, run_episode
 from lcd_env.encoding import confidence_column
 
 FAST = {"threshold": 0.2, "retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
@@ -170,7 +170,7 @@ def test_lcd_run_prints_a_per_drive_table(cache, tmp_path, capsys):
 
 
 def test_compare_runs_persists_and_resumes(cache, tmp_path, monkeypatch):
-    import agents.compare as compare_mod
+    import agents.evaluation.compare as compare_mod
 
     specs = [EpisodeSpec(a, "LR-1", 0) for a in ("paper", "generic-only", "noise-floor")]
     kw = {"id": "LCD-Tiny-v0", "cache_dir": cache, "rounds": 1, "lifelong": FAST}

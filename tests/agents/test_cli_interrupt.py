@@ -34,7 +34,7 @@ def records(out: Path) -> dict[str, bytes]:
 def test_ctrl_c_in_lcd_compare_exits_130_and_the_rerun_reads_the_finished_episodes_back(
     tmp_path, gen1_cache, capsys, monkeypatch
 ):
-    import agents.compare as compare_module
+    import agents.evaluation.compare as compare_module
 
     out, write = tmp_path / "cmp", compare_module._write_json
 

@@ -9,7 +9,7 @@ import torch
 
 from agents import train_ppo, train_reinforce
 from agents.cli import main
-from agents.episode import run_episode
+from agents.evaluation.episode import run_episode
 from agents.learned import load_agent
 from agents.training import make_env
 
@@ -56,7 +56,7 @@ def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, ca
                "--cache", gen1_cache])  # fmt: skip
     assert rc == 0 and "trained on episode seeds [0, 1]" in capsys.readouterr().err  # warned, not refused
     # the comparison refuses it on its training seeds and runs it on held-out ones
-    from agents.compare import EpisodeSpec, run_specs
+    from agents.evaluation.compare import EpisodeSpec, run_specs
 
     kw = {"id": "LCD-Tiny-v0", "cache_dir": gen1_cache, "rounds": 1, "lifelong": FAST}
     with pytest.raises(ValueError, match=r"trained on episode seeds \[0, 1\]"):

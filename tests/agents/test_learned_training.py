@@ -264,7 +264,7 @@ def test_a_set_of_folds_evaluates_each_seed_with_the_fold_that_held_it_out(tmp_p
 
 
 def test_a_set_where_no_fold_held_a_seed_out_is_refused_before_any_episode(tmp_path):
-    from agents.compare import EpisodeSpec, run_specs
+    from agents.evaluation.compare import EpisodeSpec, run_specs
 
     folds = _fold_set(tmp_path, [[0, 1], [0, 2]], env_id="LCD-Tiny-v0")
     with pytest.raises(ValueError, match="no fold held out episode seed 0"):

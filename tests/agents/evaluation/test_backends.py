@@ -6,8 +6,8 @@ import shutil
 
 import pytest
 
-from agents.backends import Backend
-from agents.compare import EpisodeSpec, run_specs
+from agents.evaluation.backends import Backend
+from agents.evaluation.compare import EpisodeSpec, run_specs
 
 FAST = {"threshold": 0.2, "retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
 GRID = [EpisodeSpec(a, d, 0) for d in ("LR-1", "LR-2") for a in ("paper", "random:0.5")]
@@ -99,7 +99,7 @@ def test_a_record_made_under_other_settings_is_refused_and_an_old_one_read_with_
 def test_provenance_names_the_learned_model_file_a_seed_uses(tmp_path):
     import json
 
-    from agents.compare import provenance
+    from agents.evaluation.compare import provenance
 
     for k, train in enumerate(([1, 2], [0, 2])):
         fold = tmp_path / f"fold{k}"
@@ -129,7 +129,7 @@ def test_provenance_names_the_learned_model_file_a_seed_uses(tmp_path):
 def test_generation1_is_trained_once_per_room_before_parallel_episodes(inprocess, kw, tmp_path):
     """In a cache holding what the comparisons above trained (the living room of seed 0) that room is found,
     the corridor of seed 3 trained: each room once, whatever the datasets of the room."""
-    from agents.backends import warm_generation1
+    from agents.evaluation.backends import warm_generation1
 
     cache = tmp_path / "cache"
     shutil.copytree(kw["cache_dir"], cache)

@@ -4,7 +4,7 @@ Every backend runs the same function, :func:`run_episode_spec`, on one
 (agent, dataset, seed) episode with a fixed torch and OpenCV thread count, so the same
 seeds give the same numbers on every backend (the generation-1 cache key holds
 the thread count too). Results come back to the driver, which writes each one
-as it arrives (``agents.compare``): an interrupted comparison resumes.
+as it arrives (:mod:`agents.evaluation.compare`): an interrupted comparison resumes.
 
 - ``inprocess``: one episode after the other; episodes of one (dataset, seed)
   and env settings share one env, so its drives are simulated once.
@@ -98,7 +98,7 @@ def _make_env(dataset: str, env_kwargs: dict[str, Any]) -> Any:
 
 
 def _episode(env: Any, agent_name: str, seed: int) -> dict[str, Any]:
-    from agents.episode import run_episode
+    from agents.evaluation.episode import run_episode
     from agents.learned import load_agent
 
     agent = load_agent(agent_name, env, seed=seed)  # refuses a model's own training seeds

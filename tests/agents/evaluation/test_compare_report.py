@@ -1,4 +1,4 @@
-"""The comparison's cluster table and `python -m agents.report` on hand-made episode records (no env)."""
+"""The comparison's cluster table and `python -m agents.evaluation.report` on hand-made episode records (no env)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.compare import EpisodeSpec, summarise, table_markdown
-from agents.report import main, read_records, report
-from agents.stats import bootstrap_ci, holm, sign_flip_p
+from agents.evaluation.compare import EpisodeSpec, summarise, table_markdown
+from agents.evaluation.report import main, read_records, report
+from agents.evaluation.stats import bootstrap_ci, holm, sign_flip_p
 
 DATASETS = ("LR-1", "LR-2", "CR-1", "CR-2")
 SHIFT = {"paper": 0.0, "oracle": 3.0, "anti-oracle": -4.0}

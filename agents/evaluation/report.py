@@ -1,8 +1,8 @@
 """Remake a comparison's table, summary and plots from its episode records alone: runs nothing.
 
-``python -m agents.report OUT`` reads every ``OUT/episodes/<agent>/<dataset>/seed<k>.json``
+``python -m agents.evaluation.report OUT`` reads every ``OUT/episodes/<agent>/<dataset>/seed<k>.json``
 that ``lcd compare`` wrote (any lcd version: a record needs only agent,
-dataset, seed and its test scores), summarises them (:func:`agents.compare.summarise`)
+dataset, seed and its test scores), summarises them (:func:`agents.evaluation.compare.summarise`)
 and writes ``table.md``, ``summary.json``, ``episodes.json``, ``episodes.csv``
 and the plots next to them, or under ``--to``. Neither the env nor a
 generation-1 cache is needed, nor the flags the comparison ran with.
@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.compare import summarise, write_outputs
+from agents.evaluation.compare import summarise, write_outputs
 
 __all__ = ["main", "read_records", "report"]
 
@@ -80,7 +80,7 @@ def report(
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m agents.report",
+        prog="python -m agents.evaluation.report",
         description="Remake table.md, summary.json, episodes.csv/json and the plots of an `lcd compare` "
         "folder from its episode records (runs no episode).",
     )
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         files = report(args.out, args.to, args.reference, args.score, agents)
     except ValueError as exc:
-        print(f"agents.report: error: {exc}", file=sys.stderr)
+        print(f"agents.evaluation.report: error: {exc}", file=sys.stderr)
         return 2
     print(files["table"].read_text(), end="")
     print(f"written under {files['table'].parent}: table.md, summary.json, episodes.csv, bars.png")

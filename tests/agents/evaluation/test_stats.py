@@ -1,4 +1,4 @@
-"""agents.stats against scipy.stats (permutation_test, bootstrap) and against Holm's procedure by hand."""
+"""agents.evaluation.stats against scipy.stats (permutation_test, bootstrap) and against Holm's procedure by hand."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from agents.stats import (
+from agents.evaluation.stats import (
     bootstrap_ci,
     cluster_differences,
     cluster_of,

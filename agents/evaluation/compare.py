@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from agents.backends import Backend, run_backend, warm_generation1
-from agents.stats import EXACT_MAX, compare_to_reference
+from agents.evaluation.backends import Backend, run_backend, warm_generation1
+from agents.evaluation.stats import EXACT_MAX, compare_to_reference
 from lcd.atomic import write_text_atomic
 
 
@@ -192,7 +192,7 @@ def summarise(
 
     Against ``reference`` (when it ran), per agent: over (dataset, seed) pairs
     the mean difference and the wins; over clusters (room x seed,
-    :mod:`agents.stats`) the mean difference, its paired bootstrap 95 %
+    :mod:`agents.evaluation.stats`) the mean difference, its paired bootstrap 95 %
     interval (BCa), the sign-flip p and the Holm-adjusted p over the agents
     compared. Reads any episode record that has agent, dataset, seed and
     ``test[score]``, whatever lcd wrote it.
