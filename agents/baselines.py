@@ -1,32 +1,20 @@
 """The baseline admission agents of LCD-v0: the paper's policy and its alternatives.
 
-Every agent follows one small protocol (:class:`Agent`): ``reset(seed)`` at
-the start of an episode, ``act(observation) -> action`` at every step, the
-action a ``MultiBinary(max_candidates + 1)`` array (admit bits, then the
-filter bit). Bits of padded slots are left at 0.
+Every agent follows the protocol of :class:`agents.common.agent.Agent`:
+``reset(seed)`` at the start of an episode, ``act(observation) -> action`` at
+every step, the action a ``MultiBinary(max_candidates + 1)`` array (admit
+bits, then the filter bit). Bits of padded slots are left at 0.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from agents.common.agent import Agent
 from lcd_env.encoding import confidence_column
-
-
-@runtime_checkable
-class Agent(Protocol):
-    """What the runner needs of an agent."""
-
-    name: str
-
-    def reset(self, seed: int | None = None) -> None:
-        """Start an episode (``seed`` decides any randomness of the agent)."""
-
-    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        """The action for one drive's observation."""
 
 
 def _valid(observation: dict[str, np.ndarray]) -> np.ndarray:

@@ -99,7 +99,7 @@ def _make_env(dataset: str, env_kwargs: dict[str, Any]) -> Any:
 
 def _episode(env: Any, agent_name: str, seed: int) -> dict[str, Any]:
     from agents.evaluation.episode import run_episode
-    from agents.learned import load_agent
+    from agents.evaluation.load import load_agent
 
     agent = load_agent(agent_name, env, seed=seed)  # refuses a model's own training seeds
     return {**run_episode(env, agent, seed).to_json(), "agent": agent_name}

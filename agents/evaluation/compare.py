@@ -1,7 +1,7 @@
 """Compare admission agents on LCD episodes: agents x datasets x seeds -> test F-score table.
 
 Agents are baseline names (``agents.baselines``) or saved models (a path,
-``agents.learned.load_agent``); a saved model is refused on the episode
+:func:`agents.evaluation.load.load_agent`); a saved model is refused on the episode
 seeds it trained on. Every (agent, dataset, seed) episode is persisted as JSON under
 ``OUT/episodes/<agent>/<dataset>/seed<k>.json`` as soon as it ends, so an
 interrupted comparison resumes where it stopped and a second invocation only
@@ -54,7 +54,7 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
     stale episodes.
     """
     from agents.baselines import episode_env_kwargs
-    from agents.learned import model_for_seed, read_sidecar
+    from agents.common.sidecar import model_for_seed, read_sidecar
     from lcd.kb.blobs import sha256_file
 
     env_kwargs = episode_env_kwargs(spec.agent, env_kwargs)
@@ -102,7 +102,7 @@ def run_specs(
     resumes where it stopped; a learned agent is refused on its own training
     seeds before any work starts.
     """
-    from agents.learned import model_for_seed
+    from agents.common.sidecar import model_for_seed
 
     backend = backend or Backend()
     for spec in specs:  # refuse a learned agent on its own training seeds before any work

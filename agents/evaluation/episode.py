@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.baselines import Agent
+from agents.common.agent import Agent
 
 ROW_KEYS = ("generation", "round", "candidates", "truncated", "admitted", "admitted_real", "filtered",
             "generic_kept", "precision", "recall", "f_score")  # fmt: skip

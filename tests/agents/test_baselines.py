@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import lcd_env  # noqa: F401  (registers the ids)
-from agents.baselines import BASELINES, Agent, episode_env_kwargs, make_baseline
+from agents.baselines import BASELINES, episode_env_kwargs, make_baseline
 from agents.cli import main
+from agents.common.agent import Agent
 from agents.evaluation.compare import EpisodeSpec, run_specs, summarise, table_markdown, write_outputs
 from agents.evaluation.episode import episode_table, run_episode
 from lcd_env.encoding import confidence_column

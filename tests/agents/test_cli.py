@@ -51,11 +51,11 @@ def test_protocol_flag_picks_the_registered_id(capsys):
     import pytest
 
     import lcd_env  # noqa: F401
-    from agents.cli import _env_id
+    from agents.commands import registered_id
 
-    assert [_env_id(p, v) for p, v in [("tiny", "v0"), ("quick", "v0"), ("tiny", "v1"), ("quick", "v1")]] == [
+    assert [registered_id(p, v) for p, v in [("tiny", "v0"), ("quick", "v0"), ("tiny", "v1"), ("quick", "v1")]] == [
         "LCD-Tiny-v0", "LCD-v0", "LCD-Tiny-v1", "LCD-v1"]  # fmt: skip
-    assert all(_env_id(p, "v1") in gym.registry for p in ("tiny", "quick"))
+    assert all(registered_id(p, "v1") in gym.registry for p in ("tiny", "quick"))
     with pytest.raises(SystemExit) as exc:
         main(["compare", "--protocol", "v2", "--agents", "paper"])
     assert exc.value.code == 2 and "invalid choice: 'v2'" in capsys.readouterr().err

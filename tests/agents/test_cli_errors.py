@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import json
 import os
 import subprocess
 import sys
-from dataclasses import dataclass
 
 import pytest
 
 from agents.cli import main
-from agents.training import CommonArgs, _parse, add_train_arguments
 
 TOY_TRAIN = ["train", "--agent", "reinforce", "--env", "toy", "--timesteps", "8", "--no-progress-bar",
              "--no-tensorboard"]  # fmt: skip
@@ -39,10 +35,6 @@ def one_error_line(capsys, command: str) -> str:
         (["run", "--agent", "random:x", "--preset", "tiny"], "--agent: agent parameter of 'random:x'"),
         (["paper", "--methods", "proposed,nope"], "--methods: unknown method(s) ['nope']"),
         ([*TOY_TRAIN, "--eval-seeds", "1", "--train-seeds", "1"], "eval_seeds must be held out"),
-        (
-            ["train", "--agent", "reinforce", "--timesteps", "abc"],
-            "--timesteps abc: invalid literal for int()",
-        ),
         (["train", "--agent", "reinforce", "--n-steps", "8"], "--n-steps: not an option of agent reinforce"),
     ],
 )
@@ -51,11 +43,6 @@ def test_a_bad_flag_value_exits_2_with_one_line_naming_it(argv, names, capsys, t
     assert main([*argv, out, str(tmp_path / "out")]) == 2
     assert names in one_error_line(capsys, argv[0])
     assert not (tmp_path / "out").exists()  # refused before any work
-
-
-def test_a_missing_file_exits_1_naming_it(tmp_path, capsys):
-    assert main(["kb", "info", str(tmp_path / "nowhere")]) == 1
-    assert f"{tmp_path / 'nowhere'}: not a knowledge base" in one_error_line(capsys, "kb")
 
 
 @pytest.mark.parametrize(
@@ -74,49 +61,46 @@ def test_a_damaged_sidecar_exits_1_naming_the_file(tmp_path, capsys, content, pr
     assert not (tmp_path / "cache").exists()  # refused before any drive
 
 
-@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (writes fail with ENOSPC)")
-def test_a_full_disk_exits_1_naming_the_file(tmp_path, capsys):
-    out = tmp_path / "toy"
-    out.mkdir()
-    (out / "model.json").symlink_to("/dev/full")  # the sidecar's write gets a real ENOSPC
-    assert main([*TOY_TRAIN, "--out", str(out)]) == 1
-    assert f"{out / 'model.json'}: No space left on device" in one_error_line(capsys, "train")
+def lcd(*argv: str) -> subprocess.CompletedProcess[str]:
+    """The command line as a user runs it: a fresh interpreter, ``python -m agents.cli ARGV``."""
+    return subprocess.run(
+        [sys.executable, "-m", "agents.cli", *argv], capture_output=True, text=True, timeout=300
+    )
 
 
-def test_lcd_train_flags_parse_optional_fields_and_refuse_types_without_a_parser():
-    @dataclass(frozen=True)
-    class WithOptionals(CommonArgs):
-        clip: float | None = None
-        """an optional float"""
-        warm: bool | None = None
-        """an optional switch"""
-        names: list[str] = dataclasses.field(default_factory=list)
-        """a type without a parser"""
-
-    parser = argparse.ArgumentParser()
-    add_train_arguments(parser, (WithOptionals,))  # no KeyError for a type outside a fixed table
-    ns = parser.parse_args(["--agent", "reinforce", "--clip", "0.25", "--warm", "--names", "a"])
-    types = {f.name: str(f.type) for f in dataclasses.fields(WithOptionals)}
-    assert _parse(types["clip"], ns.clip) == 0.25 and ns.warm is True
-    assert _parse(types["rounds"], "3") == 3 and _parse(types["train_seeds"], "0,2") == (0, 2)
-    with pytest.raises(ValueError, match=r"no parser for a field of type 'list\[str\]'"):
-        _parse(types["names"], ns.names)
-    with pytest.raises(ValueError, match="could not convert string to float"):
-        _parse(types["clip"], "x")
-
-
-def test_a_traceback_never_reaches_the_terminal_for_an_expected_failure(tmp_path):
-    """The installed entry point, as a user runs it: one line on stderr, exit 1."""
+def damaged_sidecar(tmp_path) -> str:
     (tmp_path / "m").mkdir()
     (tmp_path / "m" / "model.json").write_text(json.dumps({"format": "lcd.agent/1", "agent": "nope"}))
-    out = subprocess.run([sys.executable, "-m", "agents.cli", "run", "--agent", str(tmp_path / "m"),
-                          "--preset", "tiny"], capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert out.returncode == 1 and "Traceback" not in out.stderr
-    ours = [line for line in out.stderr.splitlines() if line.startswith("lcd")]
-    assert ours == [
-        f"lcd run: error: {tmp_path / 'm' / 'model.json'}: not an lcd agent sidecar "
-        "(format 'lcd.agent/1', agent 'nope')"
-    ]
+    return str(tmp_path / "m")
+
+
+def full_disk(tmp_path) -> str:
+    (tmp_path / "toy").mkdir()
+    (tmp_path / "toy" / "model.json").symlink_to("/dev/full")  # the sidecar's write gets a real ENOSPC
+    return str(tmp_path / "toy")
+
+
+CASES = {  # name -> (argv from tmp_path, exit status, the one line lcd prints)
+    "missing file": (lambda t: ["kb", "info", str(t / "nowhere")], 1, "lcd kb: error: {t}/nowhere: not a knowledge base ({t}/nowhere/kb.sqlite is missing)"),
+    "bad JSON": (lambda t: ["run", "--agent", damaged_sidecar(t), "--preset", "tiny"], 1,
+                 "lcd run: error: {t}/m/model.json: not an lcd agent sidecar (format 'lcd.agent/1', agent 'nope')"),
+    "full disk": (lambda t: [*TOY_TRAIN, "--out", full_disk(t)], 1,
+                  "lcd train: error: {t}/toy/model.json: No space left on device"),
+    "usage": (lambda t: ["train", "--agent", "reinforce", "--timesteps", "abc"], 2,
+              "lcd train: error: argument --timesteps: invalid int value: 'abc'"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_installed_command_exits_with_its_status_and_one_line_no_traceback(case, tmp_path):
+    """Runtime failures exit 1 and usage errors 2, each with one ``lcd ...: error:`` line on stderr, no traceback."""
+    if case == "full disk" and not os.path.exists("/dev/full"):
+        pytest.skip("needs /dev/full (writes fail with ENOSPC)")
+    argv, status, line = CASES[case]
+    out = lcd(*argv(tmp_path))
+    assert out.returncode == status and "Traceback" not in out.stderr, out.stderr
+    ours = [x for x in out.stderr.splitlines() if x.startswith("lcd")]
+    assert ours == [line.format(t=tmp_path)], out.stderr
 
 
 def test_version_prints_the_distributions_version(capsys):

@@ -8,16 +8,16 @@ import gymnasium as gym
 import pytest
 
 import lcd_env  # noqa: F401  (registers the ids)
-from agents import train_reinforce
+from agents import reinforce
 from agents.cli import main
-from agents.learned import load_agent
+from agents.evaluation.load import load_agent
 
 
 @pytest.fixture(scope="module")
 def toy_model(tmp_path_factory):
     """A REINFORCE scorer trained on the toy, saved as `lcd train --env toy` saves it (64 slots, as LCD-Tiny-v0)."""
     out = tmp_path_factory.mktemp("toy-model")
-    train_reinforce.train(train_reinforce.Args(env="toy", max_candidates=64, timesteps=8, out=str(out),
+    reinforce.train(reinforce.Args(env="toy", max_candidates=64, timesteps=8, out=str(out),
                                                progress_bar=False, tensorboard=False))  # fmt: skip
     return out
 

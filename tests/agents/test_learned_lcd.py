@@ -7,11 +7,11 @@ import json
 import pytest
 import torch
 
-from agents import train_ppo, train_reinforce
+from agents import ppo, reinforce
 from agents.cli import main
+from agents.common.envs import make_env
 from agents.evaluation.episode import run_episode
-from agents.learned import load_agent
-from agents.training import make_env
+from agents.evaluation.load import load_agent
 
 FAST = {"threshold": 0.2, "retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}  # cheap steps
 EVAL_SEED = 9  # held out from the seed pool [0, 1]; the env tests use it too, so its generation 1 is cached
@@ -35,9 +35,7 @@ def lcd_args(trainer, gen1_cache: str, out: str, **kwargs):
 def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, capsys):
     # one 2-drive episode, one update, one evaluation and one checkpoint at its end
     steps = {"timesteps": 2, "eval_freq": 2, "checkpoint_freq": 2, "n_steps": 2, "batch_size": 2}
-    res = train_ppo.train(
-        lcd_args(train_ppo, gen1_cache, str(tmp_path), agent="ppo-set", n_epochs=1, **steps)
-    )
+    res = ppo.train(lcd_args(ppo, gen1_cache, str(tmp_path), agent="ppo-set", n_epochs=1, **steps))
     meta = json.loads(res.sidecar.read_text())
     assert (
         meta["env_id"] == "LCD-Tiny-v0"
@@ -69,11 +67,9 @@ def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, ca
 @pytest.mark.parametrize("agent", ["maskable-ppo-set", "reinforce"])
 def test_maskable_ppo_and_reinforce_train_on_lcd_tiny(gen1_cache, tmp_path, agent):
     if agent == "reinforce":
-        res = train_reinforce.train(
-            lcd_args(train_reinforce, gen1_cache, str(tmp_path), episodes_per_update=1)
-        )
+        res = reinforce.train(lcd_args(reinforce, gen1_cache, str(tmp_path), episodes_per_update=1))
     else:
-        res = train_ppo.train(lcd_args(train_ppo, gen1_cache, str(tmp_path), agent=agent, n_steps=4,
+        res = ppo.train(lcd_args(ppo, gen1_cache, str(tmp_path), agent=agent, n_steps=4,
                                        batch_size=4, n_epochs=1))  # fmt: skip
     meta = json.loads(res.sidecar.read_text())
     env = make_env(meta["env_id"], {**meta["env_kwargs"], "seed_pool": None})
@@ -86,7 +82,7 @@ def test_maskable_ppo_and_reinforce_train_on_lcd_tiny(gen1_cache, tmp_path, agen
 
 def test_pool_seeds_repeat_replays_the_episode_and_keeps_the_draws(gen1_cache):
     """The leave-one-out replays of REINFORCE: same room, group and observation; later draws unchanged."""
-    from agents.training import PoolSeeds
+    from agents.common.envs import PoolSeeds
 
     kw = {"workspace": "random", "seed_pool": [0, 1], "cache_dir": gen1_cache, "rounds": 1, "lifelong": FAST}
     env, plain = (PoolSeeds(make_env("LCD-Tiny-v0", kw)) for _ in range(2))
@@ -112,17 +108,17 @@ def test_pool_seeds_repeat_replays_the_episode_and_keeps_the_draws(gen1_cache):
 
 def test_imitation_on_lcd_tiny_collects_one_drive_per_room_and_names_what_it_lacks(gen1_cache, tmp_path):
     """The tiny detector finds no real object (its generation 1 is 100 steps): a clear error, no model."""
-    from agents import train_imitation
+    from agents import imitation
 
-    args = train_imitation.Args(preset="tiny", workspace="living_room", train_seeds=(0, 1), eval_seeds=(EVAL_SEED,),
+    args = imitation.Args(preset="tiny", workspace="living_room", train_seeds=(0, 1), eval_seeds=(EVAL_SEED,),
                                 lifelong=FAST, cache_dir=gen1_cache, out=str(tmp_path), rounds=1,
                                 progress_bar=False, tensorboard=False)  # fmt: skip
-    assert train_imitation.episodes(args) == [(s, {"workspace": "living_room", "test_group": g})
+    assert imitation.episodes(args) == [(s, {"workspace": "living_room", "test_group": g})
                                               for s in (0, 1) for g in (1, 2)]  # fmt: skip
-    observations, labels, seeds = train_imitation.collect(args)
+    observations, labels, seeds = imitation.collect(args)
     assert len(observations) == 4 and all(lab.shape == (64,) for lab in labels)
     assert seeds.tolist() == [0, 0, 1, 1]
     assert all(not lab[o["valid"] < 0.5].any() for o, lab in zip(observations, labels))
     with pytest.raises(ValueError, match="needs real and false candidates"):
-        train_imitation.train(args)
+        imitation.train(args)
     assert not (tmp_path / "model.pt").exists()

@@ -7,8 +7,10 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
-from agents.policies import PAD_LOGIT, CandidateScorer, MaskableSetPolicy, RunningNorm, SetPolicy
-from agents.toy import ToyAdmissionEnv, admission_f_score
+from agents.common.maskable import MaskableSetPolicy
+from agents.common.networks import PAD_LOGIT, CandidateScorer, RunningNorm
+from agents.common.policies import SetPolicy
+from agents.common.toy import ToyAdmissionEnv, admission_f_score
 
 K = 12
 

@@ -9,11 +9,14 @@ import numpy as np
 import pytest
 import torch
 
-from agents import train_ppo, train_reinforce
-from agents.baselines import Agent
+from agents import ppo, reinforce
 from agents.cli import build_parser, main
-from agents.learned import LearnedAgent, check_held_out, load_agent, read_sidecar
-from agents.toy import ToyAdmissionEnv
+from agents.common.agent import Agent
+from agents.common.loading import LearnedAgent
+from agents.common.sidecar import check_held_out, read_sidecar
+from agents.common.toy import ToyAdmissionEnv
+from agents.evaluation.load import load_agent
+from agents.trainers import args_from_namespace
 
 K = 16  # toy slots: small, so that a learning run takes seconds
 TOY = {"env": "toy", "max_candidates": K, "eval_freq": 0, "checkpoint_freq": 0, "progress_bar": False,
@@ -63,7 +66,7 @@ def test_ppo_set_learns_the_toy_and_beats_the_flat_mlp(tmp_path):
     candidate features zeroed the set policy ends below admit-all.
     """
     fast = {**PPO_TOY, "n_steps": 64, "batch_size": 64, "learning_rate": 3e-3}
-    runs = {a: train_ppo.train(train_ppo.Args(agent=a, timesteps=2048, out=str(tmp_path / a), **fast))
+    runs = {a: ppo.train(ppo.Args(agent=a, timesteps=2048, out=str(tmp_path / a), **fast))
             for a in ("ppo-set", "ppo-mlp")}  # fmt: skip
     (set_first, set_last), (_, mlp_last) = (first_last(runs[a].episode_returns) for a in runs)
     admit_all = toy_return("all")
@@ -77,9 +80,7 @@ def test_ppo_set_learns_the_toy_and_beats_the_flat_mlp(tmp_path):
 
 @pytest.mark.slow  # about 45 s: sb3-contrib's masked distribution splits every bit into its own Categorical
 def test_maskable_ppo_set_learns_the_toy(tmp_path):
-    res = train_ppo.train(
-        train_ppo.Args(agent="maskable-ppo-set", timesteps=4096, out=str(tmp_path), **PPO_TOY)
-    )
+    res = ppo.train(ppo.Args(agent="maskable-ppo-set", timesteps=4096, out=str(tmp_path), **PPO_TOY))
     first, last = first_last(res.episode_returns)
     print(f"maskable-ppo-set {first:.1f} -> {last:.1f}")
     assert last > first + 40.0 and last > toy_return("all") + 20.0
@@ -87,7 +88,7 @@ def test_maskable_ppo_set_learns_the_toy(tmp_path):
 
 def test_reinforce_learns_the_toy_in_a_quarter_of_ppos_steps(tmp_path):
     """1024 steps (512 episodes): the scorer nearly reaches the oracle's 200."""
-    res = train_reinforce.train(train_reinforce.Args(timesteps=1024, out=str(tmp_path), **TOY))
+    res = reinforce.train(reinforce.Args(timesteps=1024, out=str(tmp_path), **TOY))
     first, last = first_last(res.episode_returns)
     print(f"reinforce {first:.1f} -> {last:.1f}")
     assert last > first + 60.0
@@ -96,7 +97,7 @@ def test_reinforce_learns_the_toy_in_a_quarter_of_ppos_steps(tmp_path):
 
 @pytest.mark.parametrize("agent", ["ppo-set", "ppo-mlp", "maskable-ppo-set", "maskable-ppo-mlp", "reinforce"])
 def test_saved_agent_loads_and_acts(tmp_path, agent):
-    trainer = train_reinforce if agent == "reinforce" else train_ppo
+    trainer = reinforce if agent == "reinforce" else ppo
     kwargs = {} if agent == "reinforce" else {"n_steps": 32, "batch_size": 32, "n_epochs": 1}
     res = trainer.train(trainer.Args(agent=agent, timesteps=32, out=str(tmp_path), **TOY, **kwargs))
     meta, model_file = read_sidecar(tmp_path)
@@ -157,9 +158,9 @@ def test_check_held_out():
 
 def test_args_refuse_overlapping_seeds_and_unknown_agents():
     with pytest.raises(ValueError, match="held out"):
-        train_ppo.Args(train_seeds=(0, 1), eval_seeds=(1,))
+        ppo.Args(train_seeds=(0, 1), eval_seeds=(1,))
     with pytest.raises(ValueError, match="unknown learned agent"):
-        train_ppo.Args(agent="dqn")
+        ppo.Args(agent="dqn")
 
 
 def test_lcd_train_cli_on_the_toy_and_its_recorded_command_parses(tmp_path, capsys):
@@ -177,16 +178,17 @@ def test_lcd_train_cli_on_the_toy_and_its_recorded_command_parses(tmp_path, caps
     meta = json.loads((out / "model.json").read_text())
     assert meta["eval_seeds"] == [5, 6] and meta["args"]["n_steps"] == 32
     again = build_parser().parse_args(shlex.split(meta["command"])[1:])  # `lcd train ...` repeats the run
-    assert again.agent == "ppo-set" and again.n_steps == "32" and again.tensorboard is False
+    assert again.agent == "ppo-set" and again.n_steps == 32 and again.tensorboard is False
+    assert args_from_namespace(again).command() == meta["command"]
     assert main(["train", "--agent", "reinforce", "--env", "toy", "--n-steps", "8", "--out", str(out)]) == 2
 
 
 def test_tensorboard_keys_are_namespaced(tmp_path):
     event_accumulator = pytest.importorskip("tensorboard.backend.event_processing.event_accumulator")
     args = {**TOY, "tensorboard": True, "eval_freq": 32}
-    train_ppo.train(train_ppo.Args(agent="ppo-set", timesteps=64, n_steps=32, batch_size=32, n_epochs=1,
+    ppo.train(ppo.Args(agent="ppo-set", timesteps=64, n_steps=32, batch_size=32, n_epochs=1,
                                    out=str(tmp_path / "ppo"), **args))  # fmt: skip
-    train_reinforce.train(train_reinforce.Args(timesteps=64, out=str(tmp_path / "rf"), **args))
+    reinforce.train(reinforce.Args(timesteps=64, out=str(tmp_path / "rf"), **args))
     for run in ("ppo/tb/ppo-set_1", "rf/tb/reinforce_1"):
         acc = event_accumulator.EventAccumulator(str(tmp_path / run))
         acc.Reload()
@@ -199,9 +201,7 @@ def test_tensorboard_keys_are_namespaced(tmp_path):
 
 def test_reinforce_with_leave_one_out_replays_learns_the_toy(tmp_path):
     """2 rollouts per drawn episode, each the other's baseline: it learns in as many steps as DVRL's average."""
-    res = train_reinforce.train(
-        train_reinforce.Args(timesteps=1024, samples_per_seed=2, out=str(tmp_path), **TOY)
-    )
+    res = reinforce.train(reinforce.Args(timesteps=1024, samples_per_seed=2, out=str(tmp_path), **TOY))
     first, last = first_last(res.episode_returns)
     print(f"reinforce (leave-one-out) {first:.1f} -> {last:.1f}")
     assert last > first + 60.0
@@ -229,7 +229,7 @@ def _fold_set(root, train_seeds: list[list[int]], env_id: str = "toy"):
     import shutil
 
     base = root / "base"
-    train_reinforce.train(train_reinforce.Args(timesteps=8, out=str(base), **TOY))
+    reinforce.train(reinforce.Args(timesteps=8, out=str(base), **TOY))
     folds = root / "folds"
     for i, seeds in enumerate(train_seeds):
         shutil.copytree(base, folds / f"fold{i}")
@@ -240,7 +240,7 @@ def _fold_set(root, train_seeds: list[list[int]], env_id: str = "toy"):
 
 
 def test_a_set_of_folds_evaluates_each_seed_with_the_fold_that_held_it_out(tmp_path):
-    from agents.learned import fold_models, model_for_seed
+    from agents.common.sidecar import fold_models, model_for_seed
 
     folds = _fold_set(tmp_path, [[1, 2], [0, 2], [0, 1]])
     assert [p.name for p in fold_models(folds)] == ["fold0", "fold1", "fold2"]
@@ -278,9 +278,9 @@ def test_imitation_fits_the_oracle_on_toy_drives_and_generalises_to_unseen_ones(
     """Behaviour cloning's core on the toy (only the residual feature tells real from false)."""
     from stable_baselines3.common.logger import configure
 
-    from agents import train_imitation
-    from agents.policies import CandidateScorer
-    from agents.train_reinforce import ScorerAgent
+    from agents import imitation
+    from agents.common.networks import CandidateScorer
+    from agents.common.scorer import ScorerAgent
 
     def drives(seeds):
         env, out, truth = ToyAdmissionEnv(max_candidates=K), [], []
@@ -291,12 +291,12 @@ def test_imitation_fits_the_oracle_on_toy_drives_and_generalises_to_unseen_ones(
 
     obs, labels = drives(range(40))
     scorer = CandidateScorer(obs[0]["candidates"].shape[1], obs[0]["state"].shape[0])
-    args = train_imitation.Args(epochs=200, progress_bar=False, tensorboard=False)
+    args = imitation.Args(epochs=200, progress_bar=False, tensorboard=False)
     torch.manual_seed(0)
     held_obs, held_labels = drives(range(500, 520))
-    losses, held = train_imitation.fit(scorer, train_imitation.as_tensors(obs, labels), args, 200,
+    losses, held = imitation.fit(scorer, imitation.as_tensors(obs, labels), args, 200,
                                        configure(str(tmp_path), ["csv"]),
-                                       held_out=train_imitation.as_tensors(held_obs, held_labels))  # fmt: skip
+                                       held_out=imitation.as_tensors(held_obs, held_labels))  # fmt: skip
     assert losses[-1] < 0.5 * losses[0] and len(held) == 200 and held[-1] < 0.5 * held[0]
     agent = ScorerAgent(scorer.eval())
     test_obs, test_labels = drives(range(1000, 1100))
@@ -309,30 +309,30 @@ def test_imitation_fits_the_oracle_on_toy_drives_and_generalises_to_unseen_ones(
 
 
 def test_imitation_picks_its_epochs_leaving_one_training_seed_out():
-    from agents import train_imitation
+    from agents import imitation
 
     env, obs, labels, groups = ToyAdmissionEnv(max_candidates=K), [], [], []
     for s in range(30):
         obs.append(env.reset(seed=s)[0])
         labels.append(env.candidate_truth() & (obs[-1]["valid"] > 0.5))
         groups.append(s % 3)  # three "training seeds"
-    drives = train_imitation.as_tensors(obs, labels)
-    args = train_imitation.Args(epochs=60, progress_bar=False, tensorboard=False)
-    epochs, curve = train_imitation.select_epochs(drives, np.array(groups), args)
+    drives = imitation.as_tensors(obs, labels)
+    args = imitation.Args(epochs=60, progress_bar=False, tensorboard=False)
+    epochs, curve = imitation.select_epochs(drives, np.array(groups), args)
     assert len(curve) == 60 and 1 <= epochs <= 60 and curve[epochs - 1] == min(curve)
     assert curve[-1] < curve[0]  # the toy's rule carries over to a held-out seed
-    assert train_imitation.select_epochs(drives, np.zeros(30, int), args) == (
+    assert imitation.select_epochs(drives, np.zeros(30, int), args) == (
         60,
         [],
     )  # one seed: nothing to hold out
 
 
 def test_reinforce_and_imitation_args_refuse_counts_below_one():
-    from agents import train_imitation
+    from agents import imitation
 
     with pytest.raises(ValueError, match="samples_per_seed must be >= 1"):
-        train_reinforce.Args(samples_per_seed=0)
+        reinforce.Args(samples_per_seed=0)
     with pytest.raises(ValueError, match="episodes_per_update must be >= 1"):
-        train_reinforce.Args(episodes_per_update=0)
+        reinforce.Args(episodes_per_update=0)
     with pytest.raises(ValueError, match="epochs must be >= 1"):
-        train_imitation.Args(epochs=0)
+        imitation.Args(epochs=0)

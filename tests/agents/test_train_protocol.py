@@ -2,8 +2,8 @@
 
 import pytest
 
-from agents import train_imitation
-from agents.training import CommonArgs
+from agents import imitation
+from agents.common.args import CommonArgs
 from lcd_env.benchmark import EVALUATION_SEEDS
 
 
@@ -31,5 +31,5 @@ def test_bad_protocol_and_imitation_target_are_refused_by_name():
     with pytest.raises(ValueError, match="protocol must be 'v0' or 'v1', got 'v2'"):
         CommonArgs(protocol="v2")
     with pytest.raises(ValueError, match="unknown imitation target 'touch'; valid: oracle, oracle-touch"):
-        train_imitation.Args(target="touch")
-    assert train_imitation.Args(target="oracle-touch").target == "oracle-touch"
+        imitation.Args(target="touch")
+    assert imitation.Args(target="oracle-touch").target == "oracle-touch"

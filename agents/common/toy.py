@@ -83,7 +83,7 @@ class ToyAdmissionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
-        if (options or {}).get("repeat"):  # replay the last episode (as agents.training.PoolSeeds does)
+        if (options or {}).get("repeat"):  # replay the last episode (as agents.common.envs.PoolSeeds does)
             if self._episode_start is None:
                 raise RuntimeError("toy env: nothing to repeat before the first reset")
             self.np_random.bit_generator.state = self._episode_start

@@ -5,7 +5,7 @@ come from the simulator's ground truth (``env.unwrapped.candidate_truth()``),
 which exists for the training rooms and is never part of the observation
 (``target="oracle-touch"`` imitates every candidate with a real pixel,
 ``candidate_overlap() > 0``, the lifelong benchmark's best control). This
-agent fits the REINFORCE agent's network (:class:`~agents.policies.CandidateScorer`)
+agent fits the REINFORCE agent's network (:class:`~agents.common.networks.CandidateScorer`)
 to those labels with a class-weighted binary cross-entropy, so that on rooms
 it has never seen it admits what it judges real from the candidate features
 alone. It needs no reward and no retraining: the drives it learns from are the
@@ -14,7 +14,7 @@ with the oracle's action (``rounds`` > 1), which is why it is the cheapest
 learned agent: one ``reset`` per training episode.
 
 ``lcd train --agent imitation --preset quick --workspace random --train-seeds 1,2 --out DIR``
-visits every (training seed, workspace kind, group) once (``--timesteps``
+(or ``python -m agents.imitation ...``) visits every (training seed, workspace kind, group) once (``--timesteps``
 bounds the drives collected) and saves ``DIR/model.pt`` and ``DIR/model.json``
 as the REINFORCE agent does; ``lcd run`` and the comparison load it the same way.
 """
@@ -22,6 +22,7 @@ as the REINFORCE agent does; ``lcd run`` and the comparison load it the same way
 from __future__ import annotations
 
 import itertools
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,10 +31,12 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.learned import write_sidecar
-from agents.policies import CandidateScorer
-from agents.train_reinforce import ScorerAgent, make_logger
-from agents.training import CommonArgs, TrainResult, make_env
+from agents.common import flags
+from agents.common.args import CommonArgs, TrainResult, make_logger
+from agents.common.envs import make_env
+from agents.common.networks import CandidateScorer
+from agents.common.scorer import ScorerAgent
+from agents.common.sidecar import write_sidecar
 
 TARGETS = ("oracle", "oracle-touch")
 
@@ -216,3 +219,14 @@ def train(args: Args) -> TrainResult:
                                              candidates=n_valid, real_share=real, final_loss=losses[-1],
                                              epochs_selected=epochs, held_out_loss=held_curve))  # fmt: skip
     return TrainResult(out / "model.pt", sidecar, [])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.imitation``: :class:`Args`' flags, then :func:`train`; the exit status."""
+    return flags.main(
+        Args, train, ("imitation",), argv, prog="python -m agents.imitation", description=__doc__
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,39 +1,29 @@
-"""Policies that treat a drive's candidates as a set: one shared per-candidate encoder, padded slots masked.
+"""The torch networks of the learned agents: read top-down, layers -> set encoder -> the two networks.
 
-Three layers, read top-down:
-
+- :func:`mlp`, :class:`RunningNorm`: Linear + activation stacks; inputs
+  standardised by running statistics (buffers, saved with the weights).
 - :class:`SetEncoder`: per-candidate MLP (optionally one self-attention block
   over the valid slots), pooled by masked mean and max into a set summary (a
   DeepSets encoder, Zaheer et al. 2017; with attention, a one-block Set
   Transformer, Lee et al. 2019).
-- :class:`SetNetwork`: the SB3 ``mlp_extractor`` built on it: per-slot admit
-  logits from ``[candidate, set summary, state]`` by one shared head, a filter
-  logit and a value latent from ``[set summary, state]``.
-- :class:`SetPolicy` / :class:`MaskableSetPolicy`: stable-baselines3's
-  ``ActorCriticPolicy`` and sb3-contrib's ``MaskableActorCriticPolicy`` with
-  that extractor and no action layer of their own.
+- :class:`SetNetwork`: the PPO policies' ``mlp_extractor`` built on it
+  (:mod:`agents.common.policies`): per-slot admit logits from ``[candidate,
+  set summary, state]`` by one shared head, a filter logit and a value latent
+  from ``[set summary, state]``.
+- :class:`CandidateScorer`: the lighter per-candidate scorer that REINFORCE
+  and imitation train.
 
 Permuting the slots permutes the admit logits and leaves the filter logit and
 the value unchanged; padded slots get the logit :data:`PAD_LOGIT`, so they are
-never admitted, masked or not. :class:`CandidateScorer` is the lighter per-
-candidate scorer the REINFORCE agent trains.
+never admitted, masked or not. Torch only: no stable-baselines3 here.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-import gymnasium as gym
 import torch
-from sb3_contrib.common.maskable.distributions import MaskableBernoulliDistribution
-from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 PAD_LOGIT = -1e4  # admit logit of a padded slot: sigmoid is exactly 0 in float32
-OBS_KEYS = ("candidates", "valid", "state")
 
 
 def mlp(sizes: list[int], out_act: bool = True, act: type[nn.Module] = nn.Tanh) -> nn.Sequential:
@@ -175,71 +165,6 @@ class SetNetwork(nn.Module):
     def output_layers(self) -> list[nn.Linear]:
         """The last layers of the admit and filter heads (initialised small, as SB3 does its action net)."""
         return [self.admit_head[-1], self.filter_head[-1]]  # type: ignore[list-item]
-
-
-class FlatObs(BaseFeaturesExtractor):
-    """The Dict observation as one flat ``[candidates, valid, state]`` vector (no parameters)."""
-
-    def __init__(self, observation_space: gym.spaces.Dict) -> None:
-        k, f = observation_space["candidates"].shape
-        super().__init__(observation_space, k * f + k + observation_space["state"].shape[0])
-
-    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
-        return torch.cat([observations[key].flatten(start_dim=1) for key in OBS_KEYS], dim=1)
-
-
-class BitLogits(nn.Module):
-    """(B, n) Bernoulli logits -> (B, 2n) two-way logits ``[0, l]`` per bit (sb3-contrib's MultiBinary layout)."""
-
-    def forward(self, logits: torch.Tensor) -> torch.Tensor:
-        return torch.stack([torch.zeros_like(logits), logits], dim=-1).flatten(start_dim=1)
-
-
-class _SetPolicyMixin:
-    """Builds :class:`SetNetwork` as the extractor; the action net only reshapes its logits."""
-
-    def __init__(self, *args: Any, hidden: int = 64, attention: bool = False, **kwargs: Any) -> None:
-        self.set_hidden, self.set_attention = hidden, attention
-        kwargs.setdefault("features_extractor_class", FlatObs)
-        super().__init__(*args, **kwargs)  # type: ignore[call-arg]
-
-    def _build_mlp_extractor(self) -> None:
-        space = self.observation_space  # type: ignore[attr-defined]
-        k, f = space["candidates"].shape
-        self.mlp_extractor = SetNetwork(
-            k,
-            f,
-            space["state"].shape[0],
-            self.set_hidden,
-            self.set_attention,
-            self.activation_fn,  # type: ignore[attr-defined]
-        )
-
-    def _build(self, lr_schedule: Schedule) -> None:
-        super()._build(lr_schedule)  # type: ignore[misc]
-        two_way = isinstance(self.action_dist, MaskableBernoulliDistribution)  # type: ignore[attr-defined]
-        self.action_net = BitLogits() if two_way else nn.Identity()
-        for layer in self.mlp_extractor.output_layers():
-            nn.init.orthogonal_(layer.weight, gain=0.01)
-            nn.init.zeros_(layer.bias)
-        self.optimizer = self.optimizer_class(  # type: ignore[attr-defined]
-            self.parameters(),  # type: ignore[attr-defined]
-            lr=lr_schedule(1),
-            **self.optimizer_kwargs,  # type: ignore[attr-defined]
-        )
-
-    def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()  # type: ignore[misc]
-        data.update(hidden=self.set_hidden, attention=self.set_attention)
-        return data
-
-
-class SetPolicy(_SetPolicyMixin, ActorCriticPolicy):
-    """PPO's actor-critic over a candidate set (``policy_kwargs``: ``hidden``, ``attention``)."""
-
-
-class MaskableSetPolicy(_SetPolicyMixin, MaskableActorCriticPolicy):
-    """MaskablePPO's actor-critic over a candidate set; the env's ``action_masks()`` masks on top."""
 
 
 class CandidateScorer(nn.Module):

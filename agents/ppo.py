@@ -1,12 +1,13 @@
 """Train PPO or MaskablePPO on LCD-v0 with the set policy (or SB3's flat MLP, the naive reference).
 
-``lcd train --agent ppo-set --timesteps N --preset quick --out DIR`` runs
-:func:`train`: stable-baselines3's own machinery from end to end (``learn``
-with its progress bar, ``EvalCallback`` on held-out episode seeds,
-``CheckpointCallback``, TensorBoard through SB3's logger), then saves
-``DIR/model.zip`` and its sidecar ``DIR/model.json`` (:mod:`agents.learned`).
+``lcd train --agent ppo-set --timesteps N --preset quick --out DIR`` (or
+``python -m agents.ppo --agent ppo-set ...``, the same flags but those of the
+other trainers) runs :func:`train`: stable-baselines3's own machinery from end
+to end (``learn`` with its progress bar, ``EvalCallback`` on held-out episode
+seeds, ``CheckpointCallback``, TensorBoard through SB3's logger), then saves
+``DIR/model.zip`` and its sidecar ``DIR/model.json`` (:mod:`agents.common.sidecar`).
 
-Agents: ``ppo-set`` (DeepSets policy, :class:`agents.policies.SetPolicy`),
+Agents: ``ppo-set`` (DeepSets policy, :class:`agents.common.policies.SetPolicy`),
 ``ppo-attn`` (the same with a self-attention block), ``ppo-mlp`` (SB3's
 ``MultiInputPolicy`` over the padded vector), ``maskable-ppo-set`` and
 ``maskable-ppo-mlp`` (sb3-contrib's MaskablePPO, masks from
@@ -17,6 +18,7 @@ end, admitted share of the candidates).
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,11 +28,14 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.monitor import Monitor
 from torch import nn
 
-from agents.learned import LEARNED, write_sidecar
-from agents.policies import MaskableSetPolicy, SetPolicy
-from agents.training import CommonArgs, TrainResult, eval_env, train_env
+from agents.common import flags
+from agents.common.args import CommonArgs, TrainResult
+from agents.common.envs import eval_env, train_env
+from agents.common.policies import SetPolicy
+from agents.common.sidecar import LEARNED, write_sidecar
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
+AGENTS = tuple(name for name, (algo, _) in LEARNED.items() if algo in ("PPO", "MaskablePPO"))
 
 
 @dataclass(frozen=True)
@@ -48,8 +53,11 @@ class Args(CommonArgs):
     gamma: float = 1.0
     """episodes are a few drives and the delta reward sums to final minus initial F: no discount"""
     gae_lambda: float = 0.95
+    """GAE's lambda: the bias-variance trade-off of the advantage estimate"""
     ent_coef: float = 0.0
+    """weight of the entropy bonus in the loss"""
     clip_range: float = 0.2
+    """PPO's clipping of the probability ratio"""
     hidden: int = 64
     """width of the set policy's layers"""
     activation: str = ""
@@ -74,13 +82,23 @@ class EpisodeCharts(BaseCallback):
         return True
 
 
+def algorithm(algo: str) -> tuple[Any, Any]:
+    """(the SB3 algorithm class, its set policy) of ``algo``; sb3-contrib is imported for MaskablePPO only."""
+    if algo == "MaskablePPO":
+        from sb3_contrib import MaskablePPO
+
+        from agents.common.maskable import MaskableSetPolicy
+
+        return MaskablePPO, MaskableSetPolicy
+    from stable_baselines3 import PPO
+
+    return PPO, SetPolicy
+
+
 def make_model(args: Args, env: Any) -> Any:
     """The SB3 model of ``args.agent`` on ``env``."""
     algo, policy = LEARNED[args.agent]
-    if algo == "MaskablePPO":
-        from sb3_contrib import MaskablePPO as Algo
-    else:
-        from stable_baselines3 import PPO as Algo
+    Algo, set_policy = algorithm(algo)
     activation = args.activation or ("tanh" if policy == "mlp" else "relu")
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {', '.join(ACTIVATIONS)}, got {activation!r}")
@@ -88,7 +106,7 @@ def make_model(args: Args, env: Any) -> Any:
     if policy == "mlp":
         policy_cls: Any = "MultiInputPolicy"
     else:
-        policy_cls = MaskableSetPolicy if algo == "MaskablePPO" else SetPolicy
+        policy_cls = set_policy
         policy_kwargs.update(hidden=args.hidden, attention=policy == "attention")
     tb = str(Path(args.out) / "tb") if args.tensorboard else None
     return Algo(policy_cls, env, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=args.n_epochs,
@@ -118,7 +136,7 @@ def callbacks(args: Args) -> CallbackList:
 def train(args: Args) -> TrainResult:
     """Train ``args.agent`` for ``args.timesteps`` steps; save the model and its sidecar under ``args.out``."""
     if LEARNED[args.agent][0] not in ("PPO", "MaskablePPO"):
-        raise ValueError(f"agent {args.agent!r} is not a PPO agent; see agents.train_reinforce")
+        raise ValueError(f"agent {args.agent!r} is not a PPO agent; see agents.reinforce")
     args.check_extras()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,3 +153,12 @@ def train(args: Args) -> TrainResult:
         env.close()
     sidecar = write_sidecar(out, args.record("model.zip", k, episodes=len(returns)))
     return TrainResult(out / "model.zip", sidecar, returns)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.ppo``: :class:`Args`' flags, then :func:`train`; the exit status."""
+    return flags.main(Args, train, AGENTS, argv, prog="python -m agents.ppo", description=__doc__)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

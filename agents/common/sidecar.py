@@ -1,11 +1,12 @@
-"""Saved learned agents: the JSON sidecar written next to every model, and the loader.
+"""The learned agents' names and the JSON sidecar written next to every saved model.
 
 A training run writes ``OUT/model.zip`` (stable-baselines3) or ``OUT/model.pt``
-(a REINFORCE scorer's ``state_dict``) and ``OUT/model.json``, the sidecar:
-the agent name, the exact command, the env id and kwargs, the episode seeds it
-trained on (``train_seeds``: the env's ``seed_pool``) and evaluated on,
-timesteps and library versions. :func:`load_agent` turns a path (the folder,
-the model file or the sidecar) into an :class:`~agents.baselines.Agent`;
+(a scorer's ``state_dict``) and ``OUT/model.json``, the sidecar: the agent
+name, the exact command, the env id and kwargs, the episode seeds it trained
+on (``train_seeds``: the env's ``seed_pool``) and evaluated on, timesteps and
+library versions. A sidecar names no Python module: a model is loaded by its
+agent name (:mod:`agents.common.loading`). A folder of such runs is a
+cross-fitted set of folds (:func:`fold_models`, :func:`model_for_seed`);
 :func:`check_held_out` is how a comparison refuses a model's training seeds.
 
 The held-out rule: on an LCD env a model is evaluated only when its sidecar
@@ -22,13 +23,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
-import numpy as np
-
-from agents.baselines import Agent, make_baseline
-
 SIDECAR_FORMAT = "lcd.agent/1"
-TOY_ID = "toy"  # agents.toy.ToyAdmissionEnv, not a registered id
+TOY_ID = "toy"  # agents.common.toy.ToyAdmissionEnv, not a registered id
 LEARNED = {  # agent name -> (algorithm, policy)
     "ppo-set": ("PPO", "set"),
     "ppo-attn": ("PPO", "attention"),
@@ -53,7 +49,7 @@ def versions() -> dict[str, str]:
 
 
 def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
-    """Write ``out/model.json``: ``record`` (``agents.training.CommonArgs.record``) plus format, versions, time."""
+    """Write ``out/model.json``: ``record`` (:meth:`agents.common.args.CommonArgs.record`) plus format, versions, time."""
     meta = {"format": SIDECAR_FORMAT, **record, "versions": versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     path = out / "model.json"
@@ -178,97 +174,3 @@ def check_held_out(
         raise ValueError(
             f"agent {meta['agent']} trained on episode seeds {seeds}; evaluate it on other seeds, not {seed}"
         )
-
-
-def env_id_of(env: gym.Env[Any, Any] | None) -> str | None:
-    """:data:`TOY_ID` for the toy env, the registered id of an env made by ``gym.make``, else None."""
-    if env is None:
-        return None
-    from agents.toy import ToyAdmissionEnv
-
-    if isinstance(env.unwrapped, ToyAdmissionEnv):
-        return TOY_ID
-    spec = env.spec or env.unwrapped.spec
-    return spec.id if spec is not None else None
-
-
-class LearnedAgent:
-    """A saved model as an :class:`~agents.baselines.Agent` (deterministic actions)."""
-
-    def __init__(self, meta: dict[str, Any], model: Any, env: gym.Env[Any, Any] | None) -> None:
-        self.meta, self.model, self.env = meta, model, env
-        self.name = str(meta["agent"])
-        self.train_seeds: list[int] | None = meta.get("train_seeds")
-        self.algo, self.policy = LEARNED[self.name]
-
-    def reset(self, seed: int | None = None) -> None:
-        pass
-
-    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        if self.policy == "scorer":  # REINFORCE's or imitation's CandidateScorer
-            return self.model.act(observation, deterministic=True)
-        if self.algo == "MaskablePPO":
-            if self.env is None:
-                raise ValueError("a MaskablePPO agent needs the env (it reads env.unwrapped.action_masks())")
-            masks = self.env.unwrapped.action_masks()  # type: ignore[attr-defined]
-            action, _ = self.model.predict(observation, action_masks=masks, deterministic=True)
-        else:
-            action, _ = self.model.predict(observation, deterministic=True)
-        action = np.asarray(action, np.int8).copy()
-        action[:-1][np.asarray(observation["valid"]) < 0.5] = 0
-        return action
-
-
-def _check_spaces(meta: dict[str, Any], env: gym.Env[Any, Any] | None) -> None:
-    if env is None:
-        return
-    want = meta.get("max_candidates")
-    have = env.observation_space["candidates"].shape[0]  # type: ignore[index]
-    if want is not None and want != have:
-        raise ValueError(f"agent {meta['agent']} has {want} candidate slots; this env has {have}")
-
-
-def load_learned(path: str | Path, env: gym.Env[Any, Any] | None = None) -> LearnedAgent:
-    """The agent saved at ``path`` (its folder, model file or sidecar).
-
-    With an LCD ``env``, a sidecar that does not name the LCD id and episode
-    seeds it trained on is refused (:func:`check_trained_for`).
-    """
-    meta, model_file = read_sidecar(path)
-    if env is not None:
-        check_trained_for(meta, env_id_of(env), Path(path))
-    _check_spaces(meta, env)
-    algo, policy = LEARNED[meta["agent"]]
-    if policy == "scorer":
-        from agents.train_reinforce import ScorerAgent
-
-        model: Any = ScorerAgent.load(model_file, meta)
-    elif algo == "MaskablePPO":
-        from sb3_contrib import MaskablePPO
-
-        model = MaskablePPO.load(model_file, device="cpu")
-    else:
-        from stable_baselines3 import PPO
-
-        model = PPO.load(model_file, device="cpu")
-    return LearnedAgent(meta, model, env)
-
-
-def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: int | None = None) -> Agent:
-    """A saved learned agent when ``path_or_name`` is an existing path, else a baseline by name.
-
-    With ``seed`` (the episode seed it will act on), a model trained on that
-    seed is refused and a cross-fitted set resolves to its fold that held the
-    seed out (:func:`model_for_seed`); the agent keeps the path's name.
-    """
-    if not Path(path_or_name).exists():
-        return make_baseline(path_or_name, env)
-    folds = fold_models(path_or_name)
-    if seed is None:
-        if folds is not None:
-            raise ValueError(f"{path_or_name} is a set of folds: pass the episode seed to pick its fold")
-        return load_learned(path_or_name, env)
-    agent = load_learned(model_for_seed(path_or_name, seed, env_id_of(env) if env is not None else None), env)
-    if folds is not None:
-        agent.name = str(path_or_name)
-    return agent
