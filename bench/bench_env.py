@@ -28,6 +28,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+import lcd.lifelong.evaluation as evaluation_mod
+import lcd.lifelong.generation as generation_mod
 import lcd.lifelong.observe as observe_mod
 import lcd.lifelong.run as run_mod
 import lcd_env  # noqa: F401  (registers the ids)
@@ -58,10 +60,10 @@ def _timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
 @contextlib.contextmanager
 def instrumented() -> Iterator[None]:
     """Time detector training, detector inference and the lifelong run's methods the env calls."""
-    saved = [(run_mod, "retrain_decoder"), (run_mod, "predict"), (observe_mod, "predict")]
+    saved = [(generation_mod, "retrain_decoder"), (evaluation_mod, "predict"), (observe_mod, "predict")]
     originals = [getattr(m, n) for m, n in saved]
-    run_mod.retrain_decoder = _timed("detector_training", run_mod.retrain_decoder)
-    run_mod.predict = _timed("detector_inference", run_mod.predict)
+    generation_mod.retrain_decoder = _timed("detector_training", generation_mod.retrain_decoder)
+    evaluation_mod.predict = _timed("detector_inference", evaluation_mod.predict)
     observe_mod.predict = _timed("detector_inference", observe_mod.predict)
     cls = run_mod.LifelongRun
     methods = ["apply", "observe", "evaluate", "context", "truth"]

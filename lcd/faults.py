@@ -42,7 +42,7 @@ POINTS: dict[str, str] = {
     "kb.blob_written": "a new blob renamed into place (once per blob)",
     "kb.blobs_synced": "every new blob and its folder durable, no row written yet",
     "kb.rows_inserted": "the generation's rows inserted, transaction open",
-    "kb.before_commit": "the before_commit hook done, just before COMMIT",
+    "kb.before_commit": "the staged generation's work done (the loop's training), just before COMMIT",
     "kb.committed": "COMMIT returned: the generation is durable",
     "kb.cleanup": "a writable open removed one file left by an interrupted commit",
     # checkpoint writing (lcd.detect.checkpoint.save_checkpoint)

@@ -458,7 +458,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def _observation(self) -> dict[str, np.ndarray]:
         assert self._run is not None
-        h, w = self._run.det_cfg.height, self._run.det_cfg.width
+        h, w = self._run.frame_shape
         cands = self._obs.candidates if self._obs is not None else ()
         feats, valid = candidate_block(cands, self._slots, self.max_candidates, h, w)
         ctx = self._run.context(self._rounds[min(self._step, len(self._rounds) - 1)])
@@ -481,7 +481,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def _base_info(self) -> dict[str, Any]:
         assert self._run is not None
         n = len(self._obs) if self._obs is not None else 0
-        counts = self._run.kb_counts()
+        counts = self._run.results[-1].kb_counts
         return {
             "dataset": self._run.dataset.name,
             "workspace": self._run.dataset.workspace,

@@ -10,10 +10,12 @@ raise, or kill the process, at any of them):
 3. rename each into place ("blob_written", once per blob), then fsync every
    blob folder that changed ("blobs_synced");
 4. ``BEGIN IMMEDIATE``; insert the generation row, the new blob rows, the
-   entry rows and their digest (:mod:`lcd.kb.digest`) ("rows_inserted"); run the caller's ``before_commit`` hook, which
-   reads the new generation through the same connection and may veto it by
-   raising (the lifelong loop trains the generation's detector there, so a
-   diverged training commits nothing); ("before_commit"); ``COMMIT`` ("committed").
+   entry rows and their digest (:mod:`lcd.kb.digest`) ("rows_inserted"): the
+   generation is *staged* (:class:`StagedGeneration`). Reads through the same
+   connection see it; the caller may work on it (the lifelong loop trains the
+   generation's detector from it, so a diverged training commits nothing) and
+   veto it by raising;
+5. :meth:`StagedGeneration.commit` ("before_commit"); ``COMMIT`` ("committed").
 
 Each step is also an :func:`lcd.faults.fault_point` named ``kb.<step>``, so a
 crash test can SIGKILL a real process at any of them.
@@ -42,7 +44,14 @@ from lcd.kb.errors import CommitError, GenerationError
 from lcd.kb.rows import COLUMNS, Blob, dumps, encode_entries
 from lcd.kb.types import ENTRY_TYPES, KINDS, Entry
 
-__all__ = ["FAULT_STEPS", "GenerationInfo", "commit_generation", "no_fault"]
+__all__ = [
+    "FAULT_STEPS",
+    "GenerationInfo",
+    "StagedGeneration",
+    "commit_generation",
+    "no_fault",
+    "stage_generation",
+]
 
 # the steps of a commit, in order, as passed to its fault hook ("blob_*" once per new blob)
 FAULT_STEPS = (
@@ -131,7 +140,6 @@ def _insert(
     rows: list[dict[str, Any]],
     new: dict[str, Blob],
     fault: Callable[[str], None],
-    before_commit: Callable[[], None],
 ) -> None:
     conn.execute("BEGIN IMMEDIATE")
     conn.execute(
@@ -151,9 +159,6 @@ def _insert(
         (digest_key(info.generation), generation_digest(conn, info.generation)),
     )
     fault("rows_inserted")
-    before_commit()
-    fault("before_commit")
-    conn.execute("COMMIT")
 
 
 def _abort(conn: sqlite3.Connection, root: Path, new: dict[str, Blob]) -> None:
@@ -168,7 +173,61 @@ def _abort(conn: sqlite3.Connection, root: Path, new: dict[str, Blob]) -> None:
         log.warning("%s: could not clean up after a failed commit (%s); the next open will", root, exc)
 
 
-def commit_generation(
+class StagedGeneration:
+    """A generation whose rows are inserted in the open transaction of ``conn``, not committed yet.
+
+    Reads through the same connection already see it. :meth:`commit` makes it
+    durable; :meth:`abort` (or any failure in :meth:`commit`) rolls it back
+    and removes its new blob files, leaving the store at its previous generation.
+    """
+
+    def __init__(self, conn: sqlite3.Connection, root: Path, info: GenerationInfo, new: dict[str, Blob],
+                 step: Callable[[str], None], at: str) -> None:  # fmt: skip
+        self.conn, self.root, self.info = conn, root, info
+        self._new, self._step, self._at = new, step, at
+        self.committed = False
+        self._closed = False  # committed or rolled back
+
+    def commit(self) -> GenerationInfo:
+        """COMMIT: the generation becomes visible to every reader, all of it at once."""
+        if self.committed:
+            raise RuntimeError(f"{self.root}: generation {self.info.generation} is already committed")
+        if self._closed:
+            raise RuntimeError(f"{self.root}: generation {self.info.generation} was rolled back")
+        try:
+            self._step("before_commit")
+            self.conn.execute("COMMIT")
+        except BaseException as exc:
+            self.abort(exc)
+        self.committed = self._closed = True
+        self._step("committed")
+        return self.info
+
+    def abort(self, exc: BaseException | None = None) -> None:
+        """Roll back; then raise ``exc`` (an ``OSError`` or SQLite error as a ``CommitError``; any other
+        exception with a note that the store is still at its previous generation), if given. Once rolled
+        back, a further call only raises ``exc`` as it is."""
+        if self._closed:
+            if exc is not None:
+                raise exc
+            return
+        self._closed = True
+        _abort(self.conn, self.root, self._new)
+        if exc is None:
+            return
+        g = self.info.generation
+        if isinstance(exc, (OSError, sqlite3.Error)):
+            raise CommitError(
+                f"{self.root}: commit of generation {g} failed ({exc}); the knowledge base is still at {self._at}"
+            ) from exc
+        if isinstance(exc, Exception):
+            exc.add_note(
+                f"{self.root}: commit of generation {g} rolled back; the knowledge base is still at {self._at}"
+            )
+        raise exc
+
+
+def stage_generation(
     conn: sqlite3.Connection,
     root: Path,
     generation: int,
@@ -177,14 +236,9 @@ def commit_generation(
     policy: str,
     note: dict[str, Any] | None,
     fault: Callable[[str], None] = no_fault,
-    before_commit: Callable[[], None] | None = None,
-) -> GenerationInfo:
-    """Run the commit sequence for ``entries`` as ``generation`` on the open database ``conn`` of ``root``.
-
-    ``before_commit`` (if given) runs inside the transaction, after every row
-    is inserted and before COMMIT; whatever it raises aborts the commit (rolled
-    back, new blob files removed) and propagates, with a note that the store is
-    still at its previous generation.
+) -> StagedGeneration:
+    """Run the commit sequence for ``entries`` as ``generation`` on the open database ``conn`` of ``root``
+    up to the COMMIT (steps 1-4); :meth:`StagedGeneration.commit` finishes it.
 
     Raises:
         GenerationError: ``generation`` is not greater than the latest one.
@@ -204,22 +258,28 @@ def commit_generation(
         fault_point(f"kb.{name}")
         fault(name)
 
-    at = "no generation" if latest is None else f"generation {latest}"
+    staged = StagedGeneration(
+        conn, root, info, new, step, "no generation" if latest is None else f"generation {latest}"
+    )
     try:
         if new:
             write_blobs(blobs_dir, {sha: b.data for sha, b in new.items()}, step)
         step("blobs_synced")
-        _insert(conn, info, note_json, rows, new, step, before_commit or (lambda: None))
+        _insert(conn, info, note_json, rows, new, step)
     except BaseException as exc:
-        _abort(conn, root, new)
-        if isinstance(exc, (OSError, sqlite3.Error)):
-            raise CommitError(
-                f"{root}: commit of generation {generation} failed ({exc}); the knowledge base is still at {at}"
-            ) from exc
-        if isinstance(exc, Exception):
-            exc.add_note(
-                f"{root}: commit of generation {generation} rolled back; the knowledge base is still at {at}"
-            )
-        raise
-    step("committed")
-    return info
+        staged.abort(exc)
+    return staged
+
+
+def commit_generation(
+    conn: sqlite3.Connection,
+    root: Path,
+    generation: int,
+    entries: list[Entry],
+    *,
+    policy: str,
+    note: dict[str, Any] | None,
+    fault: Callable[[str], None] = no_fault,
+) -> GenerationInfo:
+    """:func:`stage_generation`, then :meth:`StagedGeneration.commit`: all of ``entries`` or nothing."""
+    return stage_generation(conn, root, generation, entries, policy=policy, note=note, fault=fault).commit()

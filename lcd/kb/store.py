@@ -19,7 +19,8 @@ import json
 import logging
 import os
 import sqlite3
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ from lcd.faults import fault_point
 from lcd.kb import schema
 from lcd.kb.blob_cache import DEFAULT_BLOB_CACHE_BYTES, BlobCache
 from lcd.kb.blobs import fsync_dir, read_blob, scan_blobs
-from lcd.kb.commit import FAULT_STEPS, GenerationInfo, commit_generation, no_fault
+from lcd.kb.commit import FAULT_STEPS, GenerationInfo, StagedGeneration, no_fault, stage_generation
 from lcd.kb.errors import GenerationError, KnowledgeBaseError, LockedError
 from lcd.kb.rows import BLOB_COLUMNS, COLUMNS, row_entry
 from lcd.kb.types import DETECTED_SOURCES, KINDS, PRIOR_SOURCES, Entry
@@ -277,7 +278,6 @@ class KnowledgeBase:
         *,
         policy: str,
         note: dict[str, Any] | None = None,
-        before_commit: Callable[[], None] | None = None,
         _fault: Callable[[str], None] | None = None,
     ) -> GenerationInfo:
         """Add ``entries`` as ``generation``, atomically: all of them or, on any failure, none.
@@ -287,10 +287,6 @@ class KnowledgeBase:
             entries: new entries (``generation`` None or equal to it, ``entry_id`` None).
             policy: name of the admission policy (or step) that committed them.
             note: a free JSON-native note stored with the generation.
-            before_commit: called inside the transaction once every row is
-                inserted, before COMMIT: reads through this object already see
-                the new generation; whatever it raises aborts the commit (the
-                knowledge base stays at its previous generation) and propagates.
             _fault: test hook, called with each step name of ``FAULT_STEPS``;
                 whatever it raises aborts the commit there.
 
@@ -300,18 +296,39 @@ class KnowledgeBase:
             CommitError: writing failed (e.g. disk full); the knowledge base
                 is still at its previous generation. The cause is chained.
         """
+        with self.stage(generation, entries, policy=policy, note=note, _fault=_fault) as staged:
+            return staged.commit()
+
+    @contextmanager
+    def stage(
+        self,
+        generation: int,
+        entries: Iterable[Entry],
+        *,
+        policy: str,
+        note: dict[str, Any] | None = None,
+        _fault: Callable[[str], None] | None = None,
+    ) -> Iterator[StagedGeneration]:
+        """:meth:`commit` in two steps: inside the ``with`` block the generation is staged (reads through
+        this object already see it), ``staged.commit()`` makes it durable.
+
+        Whatever the block raises rolls the generation back (the knowledge base
+        stays at its previous generation; an ``OSError`` is raised as a
+        ``CommitError``) and propagates; a block that ends without
+        ``staged.commit()`` rolls it back too. Raises as :meth:`commit` does.
+        """
         if self.readonly:
             raise KnowledgeBaseError(f"{self.root}: opened read-only, cannot commit")
-        return commit_generation(
-            self.conn,
-            self.root,
-            generation,
-            list(entries),
-            policy=policy,
-            note=note,
-            fault=_fault or no_fault,
-            before_commit=before_commit,
-        )
+        staged = stage_generation(self.conn, self.root, generation, list(entries), policy=policy, note=note,
+                                  fault=_fault or no_fault)  # fmt: skip
+        try:
+            yield staged
+        except BaseException as exc:
+            if staged.committed:
+                raise
+            staged.abort(exc)
+        if not staged.committed:
+            staged.abort()
 
     def _cleanup(self) -> CleanupReport:
         """Delete temporary files and blob files that no committed row names; log what was removed."""

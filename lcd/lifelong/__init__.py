@@ -19,7 +19,8 @@ from lcd.lifelong.policy import (
     paper_policy_without_filter,
     touch_oracle_policy,
 )
-from lcd.lifelong.run import GenerationResult, LifelongRun
+from lcd.lifelong.results import GenerationResult
+from lcd.lifelong.run import LifelongRun
 
 __all__ = [
     "anti_oracle_policy",

@@ -302,6 +302,33 @@ def test_a_commit_interrupted_at_any_step_leaves_the_previous_generation(kb_dir,
     assert verify(kb_dir, decode=True).ok
 
 
+def test_a_staged_generation_is_seen_inside_its_block_and_rolled_back_unless_committed(kb_dir):
+    with KnowledgeBase(kb_dir) as kb:
+        before, files = kb.entries(), _files(kb_dir)
+        n = len(make_entries(2))
+        with kb.stage(2, make_entries(2), policy="paper") as staged:  # the block ends without commit()
+            assert kb.latest == 2 and len(kb.entries(generation=2)) == len(before) + n
+        assert kb.latest == 1 and _files(kb_dir) == files and not staged.committed
+        with pytest.raises(FloatingPointError) as exc:  # what the block raises rolls it back, with a note
+            with kb.stage(2, make_entries(2), policy="paper"):
+                raise FloatingPointError("diverged")
+        assert "rolled back; the knowledge base is still at generation 1" in str(exc.value.__notes__)
+        with pytest.raises(CommitError, match="still at generation 1") as err:  # an OSError is a CommitError
+            with kb.stage(2, make_entries(2), policy="paper"):
+                raise OSError(28, "No space left on device")
+        assert isinstance(err.value.__cause__, OSError)
+        assert kb.latest == 1 and _files(kb_dir) == files
+        _same(kb.entries(), before)
+        with kb.stage(2, make_entries(2), policy="paper") as staged:
+            info = staged.commit()
+            with pytest.raises(RuntimeError, match="already committed"):
+                staged.commit()
+        assert info.generation == 2 and kb.latest == 2
+    with KnowledgeBase(kb_dir) as kb:
+        assert kb.latest == 2 and kb.cleanup.count == 0
+    assert verify(kb_dir, decode=True).ok
+
+
 def test_leftovers_of_an_interrupted_commit_are_cleaned_on_open(kb_dir, caplog):
     data = encode_blob(np.zeros((4, 4), bool) | np.eye(4, dtype=bool), "mask")
     sha = blobs_mod.blob_name(data)
