@@ -34,7 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.stats import bootstrap_ci, cluster_differences, cluster_of, holm, sign_flip_p
+from agents.benchmark_records import read_protocol_records
+from agents.benchmark_validation import SETTINGS, agreement
+from agents.evaluation.stats import bootstrap_ci, cluster_differences, cluster_of, holm, sign_flip_p
 from lcd_env.benchmark import PRIMARY_SCORE, SECONDARY_SCORE
 
 __all__ = ["PAPER_TABLE1", "Contrast", "evaluate", "main", "read_protocol_records"]
@@ -72,26 +74,6 @@ class Contrast:
     sd: float  # sample sd of the per-cluster differences
     p: float
     p_holm: float = math.nan
-
-
-def read_protocol_records(folder: Path) -> list[dict[str, Any]]:
-    """Every ``folder/records/*.json`` (sorted by name); a file that is not a protocol record is an error."""
-    paths = sorted((Path(folder) / "records").glob("*.json"))
-    if not paths:
-        raise ValueError(
-            f"no records under {Path(folder) / 'records'} (run results/benchmark/eval/commands.sh)"
-        )
-    records = []
-    for path in paths:
-        try:
-            rec = json.loads(path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: not a readable record ({exc})") from None
-        missing = [k for k in ("dataset", "seed", "variant", "policy", "generations") if k not in rec]
-        if missing:
-            raise ValueError(f"{path}: not a protocol record (no {', '.join(missing)})")
-        records.append(rec)
-    return records
 
 
 def _index(records: Sequence[dict[str, Any]]) -> dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]]:
@@ -212,12 +194,12 @@ def validation_agreement(
     """Per validation score (first validation drive): Spearman's rho between the final validation score and
     the final test ``score`` across the policies of one episode unit, averaged over the units
     (``agents.benchmark_validation``'s rank agreement)."""
-    from agents.benchmark_validation import SETTINGS, agreement
-
     recs = [r for (v, _), rs in idx.items() if v == variant for r in rs.values()]
     if not recs:
         return {SECONDARY_SCORE: math.nan, PRIMARY_SCORE: math.nan}
-    return {key: a.rank_rho for (_, key, which), a in zip(SETTINGS, agreement(recs, score)) if which == "first"}
+    return {
+        key: a.rank_rho for (_, key, which), a in zip(SETTINGS, agreement(recs, score)) if which == "first"
+    }
 
 
 def _policy_means(

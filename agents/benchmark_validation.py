@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.benchmark_records import read_protocol_records
 from lcd_env.benchmark import PRIMARY_SCORE, SECONDARY_SCORE
 
 __all__ = ["SETTINGS", "Agreement", "agreement", "main", "validation_score"]
@@ -129,8 +130,6 @@ def table_markdown(rows: dict[str, list[Agreement]], n_records: int) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from agents.benchmark import read_protocol_records
-
     p = argparse.ArgumentParser(
         prog="python -m agents.benchmark_validation", description=__doc__.split("\n")[0]
     )

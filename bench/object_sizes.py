@@ -1,6 +1,6 @@
 """How many pixels one small object covers in one frame, per preset.
 
-    python bench/object_sizes.py                  # quick and paper, seed 0, all four workspaces
+python bench/object_sizes.py                  # quick and paper, seed 0, all four workspaces
 """
 
 from __future__ import annotations

@@ -218,7 +218,10 @@ def generic_detector(
         )
     path = None
     if cache_dir is not None:
-        path = Path(cache_dir) / f"gen1-{generation1_key(references, priors, detector, synth, seed, threads)[:32]}.pt"
+        path = (
+            Path(cache_dir)
+            / f"gen1-{generation1_key(references, priors, detector, synth, seed, threads)[:32]}.pt"
+        )
         if path.exists():
             model, stored, _ = load_checkpoint(path)
             diff = [f for f in differing_fields(stored, detector) if f not in RETRAIN_ONLY_FIELDS]

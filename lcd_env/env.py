@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import shutil
 import tempfile
 import weakref
@@ -14,42 +13,37 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from lcd.data.folder import read_folder
 from lcd.data.types import Dataset
-from lcd.detect.train import predict
-from lcd.lifelong import Admission, LifelongConfig, LifelongRun, Observation, lifelong_config
-from lcd.lifelong.config import PROTOCOL_OVERRIDES
+from lcd.lifelong import Admission, LifelongRun, Observation
 from lcd.metrics import Scores
-from lcd.sim.config import PRESETS, WORKSPACE_KINDS, check_workspace_kind
+from lcd.sim.config import WORKSPACE_KINDS
 from lcd.sim.simulator import Workspace
 from lcd_env.encoding import (
-    candidate_block,
     decode_action,
     make_spaces,
     select_slots,
-    state_vector,
 )
-from lcd_env.render import panel, pick_frame
+from lcd_env.settings import (  # noqa: F401  (the constants are part of this module's API)
+    BUDGETS,
+    DEFAULT_MAX_CANDIDATES,
+    FAST_BUDGET,
+    LIFELONG_V1,
+    MAX_ROUNDS,
+    PROTOCOLS,
+    REWARD_MODES,
+    REWARD_SCORES,
+    SCHEDULES,
+    check_dataset_name,
+    check_group,
+    check_settings,
+    check_workspace,
+    default_cache_dir,
+)
+from lcd_env.views import base_info, observation, render_panel, scores_info, slot_truth, test_info
 
 log = logging.getLogger(__name__)
 
-MAX_ROUNDS = 100  # the most drives one episode may learn from (max_episode_steps of the registered ids)
-REWARD_MODES = ("delta", "final")
-REWARD_SCORES = ("f", "ap")  # validation F at the fixed threshold, or pixel average precision
-SCHEDULES = ("retrain", "1", "2", "mixed", "alternate")  # object groups of the drives after the first
-FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "synthetic_pairs": 64}
-"""A retraining budget for agents that need many steps (its test F: docs/results/agents.md)."""
-BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
-LIFELONG_V1: dict[str, Any] = PROTOCOL_OVERRIDES["v1"]
-"""The lifelong protocol's retraining (``protocol="v1"``, ``LCD-v1``): see the env's Version History."""
-PROTOCOLS: dict[str, dict[str, Any]] = PROTOCOL_OVERRIDES
 ENV_POLICY = "env"  # the policy name recorded with every entry the env admits
-DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
-
-
-def default_cache_dir() -> str:
-    """``$LCD_CACHE_DIR``, else ``~/.cache/lcd``: where generation-1 detectors are cached."""
-    return os.environ.get("LCD_CACHE_DIR") or str(Path.home() / ".cache" / "lcd")
 
 
 class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
@@ -207,107 +201,44 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         protocol: str = "v0",
         validation_drives: int = 1,
     ) -> None:
-        if budget not in BUDGETS:
-            raise ValueError(f"unknown budget {budget!r}; valid: {', '.join(BUDGETS)}")
-        if protocol not in PROTOCOLS:
-            raise ValueError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
-        self.protocol = protocol
-        if reward_score not in REWARD_SCORES:
-            raise ValueError(f"unknown reward_score {reward_score!r}; valid: {', '.join(REWARD_SCORES)}")
-        if schedule not in SCHEDULES:
-            raise ValueError(f"unknown schedule {schedule!r}; valid: {', '.join(SCHEDULES)}")
-        if not isinstance(seen_test, bool):
-            raise ValueError(f"seen_test must be a bool, got {seen_test!r}")
-        if (
-            not isinstance(validation_drives, int)
-            or isinstance(validation_drives, bool)
-            or validation_drives < 1
-        ):
-            raise ValueError(f"validation_drives must be an int >= 1, got {validation_drives!r}")
-        if dataset is not None and validation_drives > 1:
-            raise ValueError(
-                f"validation_drives={validation_drives} needs the simulator: a folder dataset has one validation drive"
-            )
-        self.reward_score, self.schedule, self.seen_test = reward_score, schedule, seen_test
-        self.validation_drives = validation_drives
-        if preset not in PRESETS:
-            raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
-        self.workspace = self._check_workspace(workspace)
-        self.test_group = self._check_group(test_group)
-        if not isinstance(rounds, int) or not 1 <= rounds <= MAX_ROUNDS:
-            raise ValueError(f"rounds must be an int in [1, {MAX_ROUNDS}], got {rounds!r}")
-        max_candidates = DEFAULT_MAX_CANDIDATES[preset] if max_candidates is None else max_candidates
-        if not isinstance(max_candidates, int) or max_candidates < 1:
-            raise ValueError(f"max_candidates must be an int >= 1, got {max_candidates!r}")
-        if reward_mode not in REWARD_MODES:
-            raise ValueError(f"unknown reward_mode {reward_mode!r}; valid: {', '.join(REWARD_MODES)}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}; valid: rgb_array or None")
-        if seed_pool is not None:
-            pool = list(seed_pool)
-            if not pool or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in pool):
-                raise ValueError(f"seed_pool must be a non-empty list of ints >= 0, got {seed_pool!r}")
-            seed_pool = pool
-        self.seed_pool = seed_pool
-        self.preset, self.rounds, self.max_candidates = preset, rounds, max_candidates
-        self.reward_mode, self.render_mode = reward_mode, render_mode
-        if lifelong is not None and (not isinstance(lifelong, dict) or "preset" in lifelong):
-            raise ValueError(
-                f"lifelong must be a dict of LifelongConfig overrides without 'preset' (pass preset=...), "
-                f"got {lifelong!r}"
-            )
-        self.budget = budget
-        overrides = {**BUDGETS[budget], **PROTOCOLS[protocol], **(lifelong or {})}
-        self.cfg: LifelongConfig = lifelong_config(preset, **overrides)
-        self.folder = None if dataset is None else read_folder(dataset)
-        self.dataset_name = dataset_name
-        if self.folder is not None:
-            self._check_dataset_name(dataset_name)
-        self.cache_dir = default_cache_dir() if cache_dir is None else cache_dir
+        st = check_settings(
+            workspace=workspace, test_group=test_group, preset=preset, rounds=rounds, max_candidates=max_candidates,
+            reward_mode=reward_mode, dataset=dataset, dataset_name=dataset_name, cache_dir=cache_dir,
+            lifelong=lifelong, seed_pool=seed_pool, render_mode=render_mode, budget=budget, reward_score=reward_score,
+            schedule=schedule, seen_test=seen_test, protocol=protocol, validation_drives=validation_drives,
+        )  # fmt: skip
+        self.settings = st
+        self.protocol, self.budget, self.cfg = st.protocol, st.budget, st.cfg
+        self.reward_score, self.schedule, self.seen_test = st.reward_score, st.schedule, st.seen_test
+        self.validation_drives, self.workspace, self.test_group = (
+            st.validation_drives,
+            st.workspace,
+            st.test_group,
+        )
+        self.seed_pool, self.preset, self.rounds = st.seed_pool, st.preset, st.rounds
+        self.max_candidates, self.reward_mode, self.render_mode = (
+            st.max_candidates,
+            st.reward_mode,
+            st.render_mode,
+        )
+        self.folder, self.dataset_name, self.cache_dir = st.folder, st.dataset_name, st.cache_dir
         self._user_run_dir = run_dir
         self._tmp = None if run_dir is not None else tempfile.mkdtemp(prefix="lcd-env-")
         self._cleanup = weakref.finalize(self, shutil.rmtree, self._tmp, True) if self._tmp else None
 
-        self.observation_space, self.action_space = make_spaces(max_candidates)
+        self.observation_space, self.action_space = make_spaces(self.max_candidates)
 
         self._episodes = 0
         self._run: LifelongRun | None = None
         self._dataset: Dataset | None = None
         self._dataset_key: tuple[Any, ...] | None = None
         self._rounds: list[str] = []
-        self._step = 0
         self._obs: Observation | None = None
         self._slots = np.zeros(0, np.int64)
-        self._last_f = 0.0
-        self._first_f = 0.0
-        self._done = True
+        self._step, self._done, self._last_f, self._first_f = 0, True, 0.0, 0.0
         self.episode_seed: int | None = None
         self.episode_options: dict[str, Any] = {}  # reset options that replay this episode with its seed
         self.gen1_cached: bool | None = None  # whether this episode's generation 1 came from the cache
-
-    # -- arguments ---------------------------------------------------------------------------
-    @staticmethod
-    def _check_workspace(name: str) -> str:
-        if name == "random":
-            return name
-        try:
-            return check_workspace_kind(name)
-        except ValueError:
-            raise ValueError(
-                f"unknown workspace {name!r}; valid: random, {', '.join(WORKSPACE_KINDS)} (or CS, CR, LR, COR)"
-            ) from None
-
-    @staticmethod
-    def _check_group(group: int | str) -> int | str:
-        if group == "random" or (isinstance(group, int) and not isinstance(group, bool) and group in (1, 2)):
-            return group
-        raise ValueError(f"test_group must be 1, 2 or 'random', got {group!r}")
-
-    def _check_dataset_name(self, name: str | None) -> None:
-        assert self.folder is not None
-        names = self.folder.dataset_names
-        if (name is None and len(names) != 1) or (name is not None and name not in names):
-            raise ValueError(f"{self.folder.root} holds datasets {names}; pass dataset_name= one of them")
 
     # -- episode -------------------------------------------------------------------------------
     def reset(
@@ -324,10 +255,10 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             episode_seed = self.seed_pool[int(self.np_random.integers(len(self.seed_pool)))]
         else:
             episode_seed = int(self.np_random.integers(0, 2**31 - 1))
-        kind = self._check_workspace(options.get("workspace", self.workspace))
+        kind = check_workspace(options.get("workspace", self.workspace))
         if kind == "random":
             kind = WORKSPACE_KINDS[int(self.np_random.integers(len(WORKSPACE_KINDS)))]
-        group = self._check_group(options.get("test_group", self.test_group))
+        group = check_group(options.get("test_group", self.test_group))
         if group == "random":
             group = int(self.np_random.integers(1, 3))
         dataset = self._episode_dataset(
@@ -352,14 +283,14 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._first_f = self._last_f = self._reward_score(first.validation)
         self._observe()
         info = self._base_info()
-        info.update(_scores_info(first.validation))
+        info.update(scores_info(first.validation))
         info.update(generation=first.generation, round=None)
         info.update(candidates=info["next_candidates"], truncated=info["next_truncated"])
         return self._observation(), info
 
     def _episode_dataset(self, kind: str, group: int, seed: int, name: str | None) -> Dataset:
         if self.folder is not None:
-            self._check_dataset_name(name)
+            check_dataset_name(self.folder, name)
             key: tuple[Any, ...] = ("folder", name)
         else:
             key = ("sim", kind, group, seed)
@@ -419,7 +350,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             reward = 100.0 * f if terminated else 0.0
         self._last_f = f
 
-        info = _scores_info(result.validation)
+        info = scores_info(result.validation)
         info.update(
             generation=result.generation,
             round=result.round_name,
@@ -431,13 +362,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         if terminated:
             self._done = True
             self._obs, self._slots = None, np.zeros(0, np.int64)
-            test = self._run.evaluate(self._run.dataset.test.name)
-            info.update({f"test_{k}": v for k, v in _scores_info(test).items()})
-            seen = self._run.dataset.test_seen
-            if seen is not None:
-                info.update(
-                    {f"test_seen_{k}": v for k, v in _scores_info(self._run.evaluate(seen.name)).items()}
-                )
+            info.update(test_info(self._run))
         else:
             self._observe()
         info.update(self._base_info())
@@ -458,39 +383,14 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def _observation(self) -> dict[str, np.ndarray]:
         assert self._run is not None
-        h, w = self._run.frame_shape
-        cands = self._obs.candidates if self._obs is not None else ()
-        feats, valid = candidate_block(cands, self._slots, self.max_candidates, h, w)
-        ctx = self._run.context(self._rounds[min(self._step, len(self._rounds) - 1)])
-        state = state_vector(
-            progress=self._step / len(self._rounds),
-            generation=self._run.generation,
-            max_generation=MAX_ROUNDS + 1,
-            last_val_f=self._last_f,
-            kb_counts=ctx.kb_counts,
-            n_valid=len(self._slots),
-            n_truncated=len(cands) - len(self._slots),
-            n_candidates=len(cands),
-            max_candidates=self.max_candidates,
-            confidences=np.array([cands[i].confidence for i in self._slots]),
-            filter_scores=ctx.generic_filter_scores,
-            filter_threshold=self.cfg.filter_threshold,
-        )
-        return {"candidates": feats, "valid": valid, "state": state}
+        name = self._rounds[min(self._step, len(self._rounds) - 1)]
+        return observation(self._run, self._obs, self._slots, self.max_candidates, self._step / len(self._rounds),
+                           name, self._last_f, MAX_ROUNDS + 1)  # fmt: skip
 
     def _base_info(self) -> dict[str, Any]:
         assert self._run is not None
-        n = len(self._obs) if self._obs is not None else 0
-        counts = self._run.results[-1].kb_counts
-        return {
-            "dataset": self._run.dataset.name,
-            "workspace": self._run.dataset.workspace,
-            "seed": self.episode_seed,
-            "next_round": None if self._done else self._rounds[self._step],
-            "next_candidates": n,
-            "next_truncated": n - len(self._slots),
-            **{f"kb_{k}": v for k, v in counts.items()},
-        }
+        next_round = None if self._done else self._rounds[self._step]
+        return base_info(self._run, self._obs, self._slots, self.episode_seed, next_round)
 
     # -- helpers for agents and analysis ----------------------------------------------------------
     def action_masks(self) -> np.ndarray:
@@ -510,12 +410,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         the observation. Raises ``RuntimeError`` between episodes and ``ValueError``
         on an unlabelled drive.
         """
-        if self._run is None or self._obs is None:
-            raise RuntimeError("LCD env: no drive is observed (call reset(), or the episode has ended)")
-        truths = self._run.truth(self._obs)
-        out = np.zeros(self.max_candidates, bool)
-        out[: len(self._slots)] = [truths[i].is_real for i in self._slots]
-        return out
+        return slot_truth(self._run, self._obs, self._slots, self.max_candidates, "is_real", bool)
 
     def candidate_overlap(self) -> np.ndarray:
         """(max_candidates,) float32: per slot, the share of the candidate's pixels on real change.
@@ -523,12 +418,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         Ground truth, for evaluation only (controls such as ``oracle-touch``);
         zero on padded slots. Raises as :meth:`candidate_truth` does.
         """
-        if self._run is None or self._obs is None:
-            raise RuntimeError("LCD env: no drive is observed (call reset(), or the episode has ended)")
-        truths = self._run.truth(self._obs)
-        out = np.zeros(self.max_candidates, np.float32)
-        out[: len(self._slots)] = [truths[i].precision for i in self._slots]
-        return out
+        return slot_truth(self._run, self._obs, self._slots, self.max_candidates, "precision", np.float32)
 
     @property
     def run(self) -> LifelongRun | None:
@@ -543,32 +433,11 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             return None
         if self._run is None:
             raise RuntimeError("LCD env: call reset() before render()")
-        run = self._run
-        name = self._rounds[self._step] if not self._done else run.dataset.validation.name
-        aligned = run.aligned(name)
-        if self._obs is not None:
-            prob = self._obs.prob
-        else:
-            prob = predict(run.model, aligned.pairs.ref, aligned.pairs.live)
-        change = aligned.pairs.change if aligned.labelled else None
-        i = pick_frame(change, prob, self.cfg.threshold)
-        title = f"{run.dataset.name} seed {self.episode_seed}  generation {run.generation}  drive {name} frame {i}"
-        return panel(aligned.pairs.ref[i], aligned.pairs.live[i], None if change is None else change[i],
-                     prob[i], self.cfg.threshold, title)  # fmt: skip
+        name = self._rounds[self._step] if not self._done else self._run.dataset.validation.name
+        return render_panel(self._run, self._obs, name, self.episode_seed)
 
     def close(self) -> None:
         self._close_run()
         if self._cleanup is not None:
             self._cleanup()
         super().close()
-
-
-def _scores_info(s: Scores) -> dict[str, float]:
-    out = {
-        "precision": 100.0 * s.precision,
-        "recall": 100.0 * s.recall,
-        "f_score": 100.0 * s.f_score if not math.isnan(s.f_score) else 0.0,
-    }
-    if s.average_precision is not None:
-        out["average_precision"] = 100.0 * s.average_precision
-    return out

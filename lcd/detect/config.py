@@ -114,7 +114,9 @@ class DetectorConfig:
         if self.gen1_lr is not None and not self.gen1_lr > 0:
             raise ValueError(f"gen1_lr must be > 0 or None, got {self.gen1_lr}")
         if self.gen1_schedule not in _GEN1_SCHEDULES:
-            raise ValueError(f"unknown gen1_schedule {self.gen1_schedule!r}; valid: {', '.join(_GEN1_SCHEDULES)}")
+            raise ValueError(
+                f"unknown gen1_schedule {self.gen1_schedule!r}; valid: {', '.join(_GEN1_SCHEDULES)}"
+            )
         if not 0.0 <= self.gen1_warmup < 1.0:
             raise ValueError(f"gen1_warmup must be in [0, 1), got {self.gen1_warmup}")
         if self.gen1_schedule == "constant" and self.gen1_warmup != 0.0:

@@ -216,7 +216,9 @@ class CSCDNet(nn.Module):
             size = (2 * features[0].shape[-2], 2 * features[0].shape[-1])
         return F.interpolate(logits, size=size, mode="bilinear", align_corners=False)
 
-    def forward(self, ref: torch.Tensor, live: torch.Tensor, ref_maps: Features | None = None) -> torch.Tensor:
+    def forward(
+        self, ref: torch.Tensor, live: torch.Tensor, ref_maps: Features | None = None
+    ) -> torch.Tensor:
         """Change logits (B, 1, H, W) of pairs of float (B, 3, H, W) images in [0, 255]."""
         return self.decode(self.encode(ref, live, ref_maps), size=(ref.shape[-2], ref.shape[-1]))
 

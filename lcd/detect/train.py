@@ -268,6 +268,28 @@ def _check_index(index: np.ndarray, num_pairs: int, config: DetectorConfig) -> n
     return index.astype(np.int64)
 
 
+def _decide_cache(use_cache: bool | None, n_pairs: int, config: DetectorConfig, max_cache_bytes: int) -> bool:
+    """Whether retraining encodes the pairs once (see ``retrain_decoder``'s ``use_cache``)."""
+    need = cache_bytes_per_pair(config) * n_pairs
+    if use_cache is None:
+        use_cache = n_pairs <= config.batch_size * config.retrain_iterations
+        if use_cache and need > max_cache_bytes:  # e.g. the paper preset: ~96 MiB per pair
+            warnings.warn(
+                f"retraining without the feature cache: {n_pairs} pairs would need "
+                f"{need / 2**30:.2f} GiB > max_cache_bytes {max_cache_bytes / 2**30:.2f} GiB "
+                f"(the encoder runs every step instead; same result, slower)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            return False
+    if use_cache and need > max_cache_bytes:
+        raise ValueError(
+            f"feature cache for {n_pairs} pairs needs {need / 2**30:.2f} GiB > "
+            f"max_cache_bytes {max_cache_bytes / 2**30:.2f} GiB; pass use_cache=False"
+        )
+    return use_cache
+
+
 def retrain_decoder(
     model: CSCDNet,
     config: DetectorConfig,
@@ -318,24 +340,7 @@ def retrain_decoder(
     change, valid = masks_to_tensor(pairs.change, dev), masks_to_tensor(pairs.valid, dev)
     size = (config.height, config.width)
     cache = None
-    need = cache_bytes_per_pair(config) * len(pairs)
-    if use_cache is None:
-        use_cache = len(pairs) <= config.batch_size * config.retrain_iterations
-        if use_cache and need > max_cache_bytes:  # e.g. the paper preset: ~96 MiB per pair
-            warnings.warn(
-                f"retraining without the feature cache: {len(pairs)} pairs would need "
-                f"{need / 2**30:.2f} GiB > max_cache_bytes {max_cache_bytes / 2**30:.2f} GiB "
-                f"(the encoder runs every step instead; same result, slower)",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            use_cache = False
-    if use_cache:
-        if need > max_cache_bytes:
-            raise ValueError(
-                f"feature cache for {len(pairs)} pairs needs {need / 2**30:.2f} GiB > "
-                f"max_cache_bytes {max_cache_bytes / 2**30:.2f} GiB; pass use_cache=False"
-            )
+    if _decide_cache(use_cache, len(pairs), config, max_cache_bytes):
         cache = FeatureCache.build(model, pairs, config.batch_size, config.cache_dtype)
 
     def step(it: int) -> torch.Tensor:

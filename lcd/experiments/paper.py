@@ -85,6 +85,23 @@ def _extra_groups(spec: str, test_group: int) -> str:
 
 
 # -- the experiment ---------------------------------------------------------------------------------
+def _check_run_args(preset: str, datasets: Sequence[tuple[str, int]], generations: int, extra_groups: str,
+                    figure_frames: int, lifelong: LifelongConfig | None) -> LifelongConfig:  # fmt: skip
+    """``run_paper``'s arguments checked (each bad one named); the lifelong config to run."""
+    if not datasets:
+        raise ValueError("no dataset selected")
+    if generations < 1:
+        raise ValueError(f"generations must be >= 1, got {generations}")
+    if extra_groups not in EXTRA_GROUPS:
+        raise ValueError(f"unknown extra_groups {extra_groups!r}; valid: {', '.join(EXTRA_GROUPS)}")
+    if figure_frames < 0:
+        raise ValueError(f"figure_frames must be >= 0, got {figure_frames}")
+    cfg = lifelong if lifelong is not None else lifelong_config(preset)
+    if cfg.preset != preset:
+        raise ValueError(f"lifelong config preset {cfg.preset!r} differs from preset {preset!r}")
+    return cfg
+
+
 def run_paper(
     preset: str,
     datasets: Sequence[tuple[str, int]],
@@ -120,17 +137,7 @@ def run_paper(
     """
     methods = parse_methods(list(methods))
     seeds = parse_seeds(list(seeds))
-    if not datasets:
-        raise ValueError("no dataset selected")
-    if generations < 1:
-        raise ValueError(f"generations must be >= 1, got {generations}")
-    if extra_groups not in EXTRA_GROUPS:
-        raise ValueError(f"unknown extra_groups {extra_groups!r}; valid: {', '.join(EXTRA_GROUPS)}")
-    if figure_frames < 0:
-        raise ValueError(f"figure_frames must be >= 0, got {figure_frames}")
-    cfg = lifelong if lifelong is not None else lifelong_config(preset)
-    if cfg.preset != preset:
-        raise ValueError(f"lifelong config preset {cfg.preset!r} differs from preset {preset!r}")
+    cfg = _check_run_args(preset, datasets, generations, extra_groups, figure_frames, lifelong)
     sup = supervised if supervised is not None else SupervisedConfig(synthetic_pairs=cfg.synthetic_pairs)
     det = detector_config(preset)
     out = Path(out_dir)

@@ -277,7 +277,7 @@ def _negate(cell: str) -> str:
     return cell.translate(str.maketrans("+-", "-+"))
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m lcd.experiments.protocol", description=__doc__.split("\n")[0])
     p.add_argument("out", type=Path)
     p.add_argument("--datasets", default="LR-1")
@@ -302,6 +302,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument("--figure-variants", default=None,
                    help="comma-separated variants the figures show (default: all); --policies picks the policies")  # fmt: skip
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = _parser()
     args = p.parse_args(argv)
     if args.summary:
         print(summary(args.out))

@@ -37,8 +37,8 @@ from lcd.lifelong.generation import admission_entries, bank_verdict, retrain_det
 from lcd.lifelong.observe import Observation, observe, truth
 from lcd.lifelong.policy import Admission, AdmissionPolicy, PolicyContext
 from lcd.lifelong.results import GenerationResult
-from lcd.lifelong.store import RUN_FORMAT, RunStore
-from lcd.lifelong.training import detected_entries, detections_since, generic_priors
+from lcd.lifelong.store import RUN_FORMAT, RunStore, run_identity
+from lcd.lifelong.training import detected_entries, detections_since, generic_priors, kb_counts
 from lcd.metrics import Scores
 from lcd.priors import PriorFilter, filter_config, generic_bank
 from lcd.priors.defects import BankDefects
@@ -82,7 +82,7 @@ class LifelongRun:
         if cfg.filter_epochs is not None:
             self.filter_cfg = replace(self.filter_cfg, epochs=cfg.filter_epochs)
         self.synth = GENERIC_SYNTH
-        self.store.claim(self._identity())
+        self.store.claim(run_identity(dataset, cfg, seed, config_hash(self.det_cfg)))
         self.kb = KnowledgeBase(self.store.kb_dir, create=True)
         self.scorer = RoundScorer(dataset, cfg.align, cfg.threshold)
         self._references = np.stack([f.rgb for f in dataset.reference.frames])
@@ -102,21 +102,6 @@ class LifelongRun:
             raise
 
     # -- run identity, resume -------------------------------------------------------------
-    def _identity(self) -> dict[str, Any]:
-        return {
-            "format": RUN_FORMAT,
-            "dataset": self.dataset.name,
-            "workspace": self.dataset.workspace,
-            "seed": self.seed,
-            "lifelong": self.cfg.to_dict(),
-            "detector": config_hash(self.det_cfg),
-            **(
-                {"validation": [r.name for r in self.dataset.validations]}
-                if self.dataset.validation_extra
-                else {}
-            ),
-        }
-
     def checkpoint_path(self, g: int) -> Path:
         """Where detector ``g`` of this run is saved."""
         return self.store.checkpoint_path(g)
@@ -196,13 +181,8 @@ class LifelongRun:
         return truth(obs, self.aligned(obs.round_name))
 
     def kb_counts(self, generation: int | None = None) -> dict[str, int]:
-        """Entries by kind up to ``generation`` (default: all): reference, prior, detected (admitted), and
-        rejected when the run keeps rejected candidates."""
-        counts = {k: self.kb.count(generation, k) for k in ("reference", "prior")}
-        counts["detected"] = self.kb.count(generation, "detected", source="detected")
-        if self.cfg.rejected == "negative":
-            counts["rejected"] = self.kb.count(generation, "detected", source="rejected")
-        return counts
+        """Entries by kind up to ``generation`` (default: all): see :func:`lcd.lifelong.training.kb_counts`."""
+        return kb_counts(self.kb, self.cfg, generation)
 
     def context(self, round_name: str) -> PolicyContext:
         """What a policy knows besides the drive's candidates: the generation, counts, last score, bank scores."""

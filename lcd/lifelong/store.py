@@ -18,12 +18,27 @@ from pathlib import Path
 from typing import Any
 
 from lcd.atomic import write_text_atomic
+from lcd.data.types import Dataset
 from lcd.faults import fault_point
+from lcd.lifelong.config import LifelongConfig
 from lcd.lifelong.results import GenerationResult, result_from_json
 
-__all__ = ["RUN_FORMAT", "RunStore"]
+__all__ = ["RUN_FORMAT", "RunStore", "run_identity"]
 
 RUN_FORMAT = "lcd-lifelong-run"
+
+
+def run_identity(dataset: Dataset, cfg: LifelongConfig, seed: int, detector_hash: str) -> dict[str, Any]:
+    """What a run is (``run.json``): a directory holding another identity is refused on resume."""
+    return {
+        "format": RUN_FORMAT,
+        "dataset": dataset.name,
+        "workspace": dataset.workspace,
+        "seed": seed,
+        "lifelong": cfg.to_dict(),
+        "detector": detector_hash,
+        **({"validation": [r.name for r in dataset.validations]} if dataset.validation_extra else {}),
+    }
 
 
 class RunStore:

@@ -195,3 +195,13 @@ def balanced_set(
         n_p + np.minimum((u[..., 1] * n_s).astype(np.int64), max(n_s - 1, 0)),
     )
     return PairBatch.concat(parts), index.astype(np.int64)
+
+
+def kb_counts(kb: KnowledgeBase, cfg: LifelongConfig, generation: int | None = None) -> dict[str, int]:
+    """Entries by kind up to ``generation`` (default: all): reference, prior, detected (admitted), and
+    rejected when the run keeps rejected candidates (``cfg.rejected == "negative"``)."""
+    counts = {k: kb.count(generation, k) for k in ("reference", "prior")}
+    counts["detected"] = kb.count(generation, "detected", source="detected")
+    if cfg.rejected == "negative":
+        counts["rejected"] = kb.count(generation, "detected", source="rejected")
+    return counts

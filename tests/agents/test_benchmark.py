@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from agents.benchmark import PAPER_TABLE1, evaluate, main, read_protocol_records, table_markdown
-from agents.stats import holm, sign_flip_p
+from agents.evaluation.stats import holm, sign_flip_p
 
 
 @pytest.fixture

@@ -1,12 +1,12 @@
 """The shape of the `agents` package, read from its source with `ast`: an acyclic import graph, the layers, small parts.
 
-- The module-level imports between ``agents`` modules form no cycle; with the
-  imports inside functions, none either outside the benchmark's modules.
+- The imports between ``agents`` modules form no cycle, at module level and
+  with the imports inside functions.
 - ``agents.common`` imports nothing of ``agents`` outside itself; an algorithm
   (``ppo``, ``reinforce``, ``imitation``) imports only ``agents.common``; the
   evaluation harness imports no trainer, not even inside a function.
-- No module is over 400 lines, no class over 250, no function over 60,
-  docstrings (every bare string statement) excluded.
+
+The size limits of every package are checked by ``tests/test_sizes.py``.
 """
 
 from __future__ import annotations
@@ -14,16 +14,10 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = ROOT / "agents"
 ALGORITHMS = ("agents.ppo", "agents.reinforce", "agents.imitation")
 TRAINERS = (*ALGORITHMS, "agents.trainers")
-LIMITS = {"module": 400, "class": 250, "function": 60}
-BENCHMARK = ("agents.benchmark", "agents.benchmark_plots", "agents.benchmark_validation")
-"""the benchmark's evaluation, kept apart (docs/benchmark.md); benchmark and benchmark_validation import each
-other inside functions"""
 
 
 def module_name(path: Path, root: Path) -> str:
@@ -103,9 +97,8 @@ def test_the_module_level_import_graph_of_agents_is_acyclic():
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph) or [])
 
 
-def test_with_the_imports_inside_functions_no_cycle_either_outside_the_benchmarks_modules():
+def test_with_the_imports_inside_functions_no_cycle_either():
     graph = import_graph(modules(), module_level=False)
-    graph = {m: deps - set(BENCHMARK) for m, deps in graph.items() if m not in BENCHMARK}
     assert graph["agents.commands"] >= {
         "agents.trainers",
         "agents.evaluation.compare",
@@ -137,51 +130,3 @@ def test_common_algorithms_and_the_evaluation_harness_import_only_what_their_lay
         m: sorted(deps & set(TRAINERS)) for m, deps in anywhere.items() if m.startswith("agents.evaluation")
     }
     assert not {m: d for m, d in harness.items() if d}, harness
-
-
-def _docstring_lines(tree: ast.AST) -> set[int]:
-    lines: set[int] = set()
-    for node in ast.walk(tree):
-        if (
-            isinstance(node, ast.Expr)
-            and isinstance(node.value, ast.Constant)
-            and isinstance(node.value.value, str)
-        ):
-            lines.update(range(node.lineno, (node.end_lineno or node.lineno) + 1))
-    return lines
-
-
-def oversized(path: Path) -> list[str]:
-    """What in ``path`` is over :data:`LIMITS`, as 'kind name: lines' (docstrings not counted)."""
-    text = path.read_text()
-    tree = ast.parse(text, filename=str(path))
-    docs = _docstring_lines(tree)
-    out = []
-    n = len(set(range(1, len(text.splitlines()) + 1)) - docs)
-    if n > LIMITS["module"]:
-        out.append(f"module {path.name}: {n}")
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
-            kind = "class" if isinstance(node, ast.ClassDef) else "function"
-            n = len(set(range(node.lineno, (node.end_lineno or node.lineno) + 1)) - docs)
-            if n > LIMITS[kind]:
-                out.append(f"{kind} {node.name}: {n}")
-    return out
-
-
-@pytest.mark.parametrize("name", sorted(modules()))
-def test_no_module_class_or_function_of_agents_is_over_its_size(name):
-    assert not oversized(modules()[name]), (
-        f"{name} over {LIMITS} (docstrings excluded): {oversized(modules()[name])}"
-    )
-
-
-def test_the_size_check_counts_code_not_docstrings(tmp_path):
-    body = "\n".join(f"    x{i} = {i}" for i in range(60))
-    src = tmp_path / "m.py"
-    src.write_text(f'"""Module."""\n\n\ndef f():\n    """Doc\n\n    more doc.\n    """\n{body}\n')
-    assert oversized(src) == [
-        "function f: 61"
-    ]  # the def line and 60 statements; the 4 docstring lines not counted
-    src.write_text(f"def f():\n{body[: body.rindex(chr(10))]}\n")
-    assert oversized(src) == []

@@ -27,7 +27,9 @@ def test_key_depends_on_everything_that_decides_the_detector():
     assert base != generation1_key(_refs(1), _priors(), CFG, GENERIC_SYNTH, 0)
     assert base != generation1_key(_refs(), _priors(), CFG, GENERIC_SYNTH, 1)
     assert base != generation1_key(_refs(), _priors(), dataclasses.replace(CFG, lr=1e-4), GENERIC_SYNTH, 0)
-    assert base != generation1_key(_refs(), _priors(), CFG, dataclasses.replace(GENERIC_SYNTH, noise_std=0.0), 0)
+    assert base != generation1_key(
+        _refs(), _priors(), CFG, dataclasses.replace(GENERIC_SYNTH, noise_std=0.0), 0
+    )
     other = [ObjectPrior(np.full((5, 5, 3), 201, np.uint8), np.ones((5, 5), bool), "box", "generic")]
     assert base != generation1_key(_refs(), other, CFG, GENERIC_SYNTH, 0)
 

@@ -198,7 +198,9 @@ def test_several_validation_drives_are_pooled_into_one_score(dataset, cache, tmp
         each = run.results[-1].validation_each  # each drive alone, for the validation-setting study
         assert each is not None and len(each) == 2
         n = len(a.pairs.change)
-        assert each[0].average_precision == pytest.approx(average_precision(prob[:n], a.pairs.change, a.pairs.valid))
+        assert each[0].average_precision == pytest.approx(
+            average_precision(prob[:n], a.pairs.change, a.pairs.valid)
+        )
         assert each[1].f_score == pytest.approx(
             pooled_scores(prob[n:] > NEGATIVE.threshold, b.pairs.change, b.pairs.valid).f_score)  # fmt: skip
         line = run.results[-1].to_json()

@@ -73,7 +73,9 @@ def test_gen1_schedule_rates() -> None:
     quick = detector_config("quick")
     const = dataclasses.replace(quick, gen1_schedule="constant", gen1_warmup=0.0, gen1_lr=None)
     assert all(const.gen1_rate(i) == const.lr for i in (0, 10, const.gen1_iterations - 1))
-    cos = dataclasses.replace(quick, gen1_iterations=100, gen1_lr=4e-3, gen1_schedule="cosine", gen1_warmup=0.1)
+    cos = dataclasses.replace(
+        quick, gen1_iterations=100, gen1_lr=4e-3, gen1_schedule="cosine", gen1_warmup=0.1
+    )
     rates = [cos.gen1_rate(i) for i in range(100)]
     assert rates[0] == pytest.approx(4e-4) and rates[9] == pytest.approx(4e-3)  # linear warm-up, 10 steps
     assert max(rates) == pytest.approx(4e-3)
@@ -99,7 +101,9 @@ def test_bad_gen1_schedule_raises(changes: dict, match: str) -> None:
 def test_gen1_schedule_fields_keep_older_configs_identity() -> None:
     tiny = detector_config("tiny")
     assert {"gen1_lr", "gen1_schedule", "gen1_warmup"}.isdisjoint(tiny.to_dict())
-    cos = dataclasses.replace(detector_config("quick"), gen1_schedule="cosine", gen1_warmup=0.05, gen1_lr=2e-3)
+    cos = dataclasses.replace(
+        detector_config("quick"), gen1_schedule="cosine", gen1_warmup=0.05, gen1_lr=2e-3
+    )
     data = cos.to_dict()
     assert (data["gen1_schedule"], data["gen1_warmup"], data["gen1_lr"]) == ("cosine", 0.05, 2e-3)
     assert DetectorConfig.from_dict(data) == cos

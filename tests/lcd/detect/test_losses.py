@@ -64,5 +64,7 @@ def test_bool_masks_give_the_loss_of_their_float_masks_bit_for_bit():
     (gb,) = torch.autograd.grad(b, logits)
     assert torch.equal(a, b) and torch.equal(ga, gb)
     t = target[:, ::2]  # a strided bool view
-    assert torch.equal(bce_dice_loss(logits[:, :, ::2], t, valid[:, ::2]),
-                       bce_dice_loss(logits[:, :, ::2], t.float(), valid[:, ::2].float()))
+    assert torch.equal(
+        bce_dice_loss(logits[:, :, ::2], t, valid[:, ::2]),
+        bce_dice_loss(logits[:, :, ::2], t.float(), valid[:, ::2].float()),
+    )

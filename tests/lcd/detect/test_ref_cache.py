@@ -16,7 +16,9 @@ from lcd.detect.train import predict
 from lcd.seeding import child_rng
 
 
-def test_cached_predictions_equal_uncached_and_follow_the_weights(trained_tiny: CSCDNet, tiny_cfg: DetectorConfig):
+def test_cached_predictions_equal_uncached_and_follow_the_weights(
+    trained_tiny: CSCDNet, tiny_cfg: DetectorConfig
+):
     pairs = toy_pairs(child_rng(0, "ref-cache"), 7, tiny_cfg.height, tiny_cfg.width)
     want = predict(trained_tiny, pairs.ref, pairs.live, batch_size=3)
     cache = RefFeatureCache()
@@ -30,7 +32,9 @@ def test_cached_predictions_equal_uncached_and_follow_the_weights(trained_tiny: 
     with torch.no_grad():  # a changed reference branch is another key
         next(copy_model.encoder_ref.parameters()).add_(0.5)
     changed = predict(copy_model, pairs.ref, pairs.live, batch_size=3, ref_cache=cache)
-    assert cache.misses == 6 and np.array_equal(changed, predict(copy_model, pairs.ref, pairs.live, batch_size=3))
+    assert cache.misses == 6 and np.array_equal(
+        changed, predict(copy_model, pairs.ref, pairs.live, batch_size=3)
+    )
 
 
 def test_the_cache_keeps_at_most_its_bytes(trained_tiny: CSCDNet, tiny_cfg: DetectorConfig):

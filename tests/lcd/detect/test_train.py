@@ -82,7 +82,9 @@ def test_retrain_rejects_other_architecture_and_huge_cache(
     with pytest.raises(ValueError, match="decoder_fine"):
         retrain_decoder(trained_tiny, dataclasses.replace(tiny_cfg, decoder_fine="corr_readout"), pairs, 0)
     with pytest.raises(ValueError, match="max_cache_bytes"):
-        retrain_decoder(trained_tiny, tiny_cfg, pairs, 0, use_cache=True, progress=False, max_cache_bytes=1000)
+        retrain_decoder(
+            trained_tiny, tiny_cfg, pairs, 0, use_cache=True, progress=False, max_cache_bytes=1000
+        )
 
 
 def test_default_retraining_falls_back_to_naive_when_the_cache_would_not_fit(
@@ -174,10 +176,14 @@ def test_prefetcher_close_stops_the_thread_early() -> None:
 
 
 def test_cosine_generation1_differs_from_constant_and_is_reproducible(tiny_cfg: DetectorConfig) -> None:
-    cfg = dataclasses.replace(tiny_cfg, gen1_iterations=6, gen1_lr=6e-3, gen1_schedule="cosine", gen1_warmup=0.3)
+    cfg = dataclasses.replace(
+        tiny_cfg, gen1_iterations=6, gen1_lr=6e-3, gen1_schedule="cosine", gen1_warmup=0.3
+    )
     sampler = toy_sampler(cfg.height, cfg.width)
     a = train_generation1(cfg, sampler, 0, progress=False).state_dict()
     b = train_generation1(cfg, sampler, 0, progress=False).state_dict()
-    c = train_generation1(dataclasses.replace(tiny_cfg, gen1_iterations=6), sampler, 0, progress=False).state_dict()
+    c = train_generation1(
+        dataclasses.replace(tiny_cfg, gen1_iterations=6), sampler, 0, progress=False
+    ).state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert any(not torch.equal(a[k], c[k]) for k in a if a[k].is_floating_point())

@@ -93,4 +93,6 @@ def test_several_validation_drives_score_each_and_name_the_episode(tmp_path, cap
     assert len(rec["generations"]) == 3  # generation 1, then one a drive
     for gen in rec["generations"]:
         assert len(gen["validation_each"]) == 2
-        assert all(0.0 <= v[k] <= 1.0 for v in gen["validation_each"] for k in ("f_score", "average_precision"))
+        assert all(
+            0.0 <= v[k] <= 1.0 for v in gen["validation_each"] for k in ("f_score", "average_precision")
+        )
