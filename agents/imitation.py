@@ -77,9 +77,8 @@ class Args(CommonArgs):
 
 def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
     """(seed, reset options) of every training episode: each training seed x workspace kind x group."""
-    from lcd.sim.config import WORKSPACE_KINDS
 
-    kinds = WORKSPACE_KINDS if args.workspace == "random" else (args.workspace,)
+    kinds = args.train_workspaces()
     return [(s, {"workspace": k, "test_group": g})
             for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
 

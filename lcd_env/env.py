@@ -16,7 +16,6 @@ import numpy as np
 from lcd.data.types import Dataset
 from lcd.lifelong import Admission, LifelongRun, Observation
 from lcd.metrics import Scores
-from lcd.sim.config import WORKSPACE_KINDS
 from lcd.sim.simulator import Workspace
 from lcd_env.encoding import (
     decode_action,
@@ -38,6 +37,7 @@ from lcd_env.settings import (  # noqa: F401  (the constants are part of this mo
     check_settings,
     check_workspace,
     default_cache_dir,
+    workspace_pool,
 )
 from lcd_env.views import base_info, observation, render_panel, scores_info, slot_truth, test_info
 
@@ -128,7 +128,8 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     ## Arguments
 
-    - ``workspace``: ``"living_room"`` ... (or the codes CS, CR, LR, COR), or ``"random"``.
+    - ``workspace``: ``"living_room"`` ... (or the codes CS, CR, LR, COR), ``"random"``, or a
+      comma-separated pool of kinds (``"CS,LR,CR"``: each episode draws one; a leave-one-kind-out fold).
     - ``test_group``: 1, 2 or ``"random"``: the held-out object group; the
       agent learns from drives of the other group.
     - ``preset``: ``"tiny"``, ``"quick"`` or ``"paper"``.
@@ -256,8 +257,9 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         else:
             episode_seed = int(self.np_random.integers(0, 2**31 - 1))
         kind = check_workspace(options.get("workspace", self.workspace))
-        if kind == "random":
-            kind = WORKSPACE_KINDS[int(self.np_random.integers(len(WORKSPACE_KINDS)))]
+        if kind == "random" or "," in kind:  # one kind of the pool, drawn
+            pool = workspace_pool(kind)
+            kind = pool[int(self.np_random.integers(len(pool)))]
         group = check_group(options.get("test_group", self.test_group))
         if group == "random":
             group = int(self.np_random.integers(1, 3))

@@ -28,6 +28,7 @@ __all__ = [
     "check_settings",
     "check_workspace",
     "default_cache_dir",
+    "workspace_pool",
 ]
 
 MAX_ROUNDS = 100  # the most drives one episode may learn from (max_episode_steps of the registered ids)
@@ -74,15 +75,26 @@ class EnvSettings:
 
 
 def check_workspace(name: str) -> str:
-    """``"random"`` or a workspace kind (full name or code), as its full name."""
+    """``"random"``, a workspace kind (full name or code) as its full name, or a comma-separated pool of
+    two or more distinct kinds (e.g. ``"CS,LR,CR"``: each episode draws one) as their full names."""
     if name == "random":
         return name
+    parts = name.split(",") if isinstance(name, str) else [name]
     try:
-        return check_workspace_kind(name)
-    except ValueError:
+        kinds = [check_workspace_kind(part.strip()) for part in parts]
+    except (ValueError, AttributeError):
         raise ValueError(
-            f"unknown workspace {name!r}; valid: random, {', '.join(WORKSPACE_KINDS)} (or CS, CR, LR, COR)"
+            f"unknown workspace {name!r}; valid: random, {', '.join(WORKSPACE_KINDS)} (or CS, CR, LR, COR), "
+            "or a comma-separated pool of them"
         ) from None
+    if len(set(kinds)) != len(kinds):
+        raise ValueError(f"workspace pool {name!r} names a kind twice")
+    return ",".join(kinds)
+
+
+def workspace_pool(workspace: str) -> tuple[str, ...]:
+    """The kinds an episode of ``workspace`` (checked by :func:`check_workspace`) may be drawn from."""
+    return WORKSPACE_KINDS if workspace == "random" else tuple(workspace.split(","))
 
 
 def check_group(group: int | str) -> int | str:

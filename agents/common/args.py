@@ -40,7 +40,8 @@ class CommonArgs:
     env: str = "lcd"
     """'lcd' (the registered id of the preset) or 'toy' (agents.common.toy, seconds to train)"""
     workspace: str = "living_room"
-    """workspace kind of every training and evaluation episode, or 'random'"""
+    """workspace kind of every training and evaluation episode, 'random', or a comma-separated pool of kinds
+    (e.g. CS,LR,CR: a leave-one-kind-out fold; recorded in the sidecar as train_workspaces)"""
     train_seeds: tuple[int, ...] = (0, 1, 2, 3)
     """episode seeds trained on (the env's seed_pool), recorded in the sidecar"""
     eval_seeds: tuple[int, ...] = (100,)
@@ -102,6 +103,12 @@ class CommonArgs:
                 "or train with --no-progress-bar / --no-tensorboard"
             )
 
+    def train_workspaces(self) -> tuple[str, ...]:
+        """The workspace kinds training episodes are drawn from (``ValueError`` naming a bad one)."""
+        from lcd_env.settings import check_workspace, workspace_pool
+
+        return workspace_pool(check_workspace(self.workspace))
+
     def env_spec(self) -> tuple[str, dict[str, Any]]:
         """(env id, kwargs) of the training env; the seed pool is ``train_seeds``."""
         if self.env == TOY_ID:
@@ -155,6 +162,7 @@ class CommonArgs:
             "env_kwargs": env_kwargs,
             "max_candidates": max_candidates,
             "train_seeds": None if env_id == TOY_ID else list(self.train_seeds),
+            "train_workspaces": None if env_id == TOY_ID else list(self.train_workspaces()),
             "eval_seeds": list(self.eval_seeds),
             "timesteps": self.timesteps,
             "seed": self.seed,

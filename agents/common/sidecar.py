@@ -103,12 +103,19 @@ def fold_models(path: str | Path) -> list[Path] | None:
     return folds
 
 
-def model_for_seed(path: str | Path, seed: int, env_id: str | None = None) -> Path:
-    """The model to evaluate at episode seed ``seed``: ``path`` itself, or the one fold of a set that held it out.
+def model_for_seed(
+    path: str | Path, seed: int, env_id: str | None = None, workspace: str | None = None
+) -> Path:
+    """The model to evaluate at episode seed ``seed`` (in workspace kind ``workspace``): ``path`` itself, or the
+    one fold of a set that held the episode out.
 
-    ``ValueError`` when ``path`` is a single model that may not be evaluated
-    there (:func:`check_held_out`, with ``env_id`` the env's id, None for an LCD
-    env of unknown id), or a set in which no fold, or more than one, may.
+    A fold holds an episode out when ``seed`` is not one of its training seeds
+    (the seed decides the room). When several do (a set of leave-one-kind-out
+    folds on fresh seeds), the one whose ``train_workspaces`` lack
+    ``workspace`` is taken. ``ValueError`` when ``path`` is a single model that
+    may not be evaluated there (:func:`check_held_out`, with ``env_id`` the
+    env's id, None for an LCD env of unknown id), or a set in which no fold, or
+    more than one, holds the episode out.
     """
     folds = fold_models(path)
     if folds is None:
@@ -118,11 +125,14 @@ def model_for_seed(path: str | Path, seed: int, env_id: str | None = None) -> Pa
     for f, meta in metas.items():
         check_trained_for(meta, env_id, f / "model.json")
     free = [f for f in folds if seed not in (metas[f].get("train_seeds") or [])]
+    if len(free) > 1 and workspace is not None:
+        free = [f for f in free if workspace not in (metas[f].get("train_workspaces") or [])]
     if len(free) != 1:
-        trained = {f.name: metas[f].get("train_seeds") for f in folds}
+        trained = {f.name: (metas[f].get("train_seeds"), metas[f].get("train_workspaces")) for f in folds}
         what = "no fold" if not free else f"{len(free)} folds ({', '.join(f.name for f in free)})"
         raise ValueError(
-            f"{path}: {what} held out episode seed {seed}; a set needs exactly one (train seeds: {trained})"
+            f"{path}: {what} held out episode seed {seed}{f' in {workspace}' if workspace else ''}; a set needs "
+            f"exactly one (train seeds, train workspaces: {trained})"
         )
     return free[0]
 

@@ -38,6 +38,17 @@ class EpisodeSpec:
     dataset: str  # e.g. "LR-1"
     seed: int
 
+    @property
+    def workspace(self) -> str | None:
+        """The workspace kind of a simulated dataset (None for a folder dataset's name)."""
+        from lcd.experiments.datasets import parse_datasets
+
+        try:
+            ((kind, _),) = parse_datasets([self.dataset])
+        except ValueError:
+            return None
+        return kind
+
     def path(self, out: Path) -> Path:
         safe = self.agent.replace(":", "_").replace("/", "_")
         return out / "episodes" / safe / self.dataset / f"seed{self.seed}.json"
@@ -63,7 +74,7 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
         "threads": threads,
     }
     if Path(spec.agent).exists():
-        _, model_file = read_sidecar(model_for_seed(spec.agent, spec.seed))
+        _, model_file = read_sidecar(model_for_seed(spec.agent, spec.seed, workspace=spec.workspace))
         side = model_file.parent / "model.json"
         prov["model"] = {"model_file": sha256_file(model_file), "model.json": sha256_file(side)}
     return json.loads(json.dumps(prov))  # JSON-native, as a record read back holds it
@@ -107,7 +118,7 @@ def run_specs(
     backend = backend or Backend()
     for spec in specs:  # refuse a learned agent on its own training seeds before any work
         if Path(spec.agent).exists():
-            model_for_seed(spec.agent, spec.seed)
+            model_for_seed(spec.agent, spec.seed, workspace=spec.workspace)
     records: dict[EpisodeSpec, dict[str, Any]] = {}
     provs = {spec: provenance(spec, env_kwargs, backend.threads) for spec in specs}
     todo, unproven = [], []

@@ -18,7 +18,8 @@ def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: in
 
     With ``seed`` (the episode seed it will act on), a model trained on that
     seed is refused and a cross-fitted set resolves to its fold that held the
-    seed out (:func:`~agents.common.sidecar.model_for_seed`); the agent keeps the path's name.
+    seed (and, for leave-one-kind-out folds, the env's workspace kind) out
+    (:func:`~agents.common.sidecar.model_for_seed`); the agent keeps the path's name.
     """
     if not Path(path_or_name).exists():
         return make_baseline(path_or_name, env)
@@ -27,7 +28,10 @@ def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: in
         if folds is not None:
             raise ValueError(f"{path_or_name} is a set of folds: pass the episode seed to pick its fold")
         return load_learned(path_or_name, env)
-    agent = load_learned(model_for_seed(path_or_name, seed, env_id_of(env) if env is not None else None), env)
+    kind = getattr(env.unwrapped, "workspace", None) if env is not None else None
+    kind = kind if isinstance(kind, str) and kind != "random" and "," not in kind else None
+    model = model_for_seed(path_or_name, seed, env_id_of(env) if env is not None else None, kind)
+    agent = load_learned(model, env)
     if folds is not None:
         agent.name = str(path_or_name)
     return agent

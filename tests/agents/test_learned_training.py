@@ -263,6 +263,23 @@ def test_a_set_of_folds_evaluates_each_seed_with_the_fold_that_held_it_out(tmp_p
         fold_models(tmp_path / "nothing")
 
 
+def test_leave_one_kind_out_folds_pick_the_fold_that_held_the_episodes_kind_out(tmp_path):
+    from agents.common.sidecar import model_for_seed
+    from lcd.sim.config import WORKSPACE_KINDS
+
+    folds = _fold_set(tmp_path, [[0, 1, 2]] * 4)
+    for i, held in enumerate(WORKSPACE_KINDS):  # fold i trained on the three other kinds
+        side = folds / f"fold{i}" / "model.json"
+        meta = json.loads(side.read_text())
+        side.write_text(json.dumps({**meta, "train_workspaces": [k for k in WORKSPACE_KINDS if k != held]}))
+    for i, kind in enumerate(WORKSPACE_KINDS):
+        assert model_for_seed(folds, 911, "toy", kind) == folds / f"fold{i}"
+    with pytest.raises(ValueError, match="4 folds .* held out episode seed 911;"):
+        model_for_seed(folds, 911, "toy")  # without the kind: ambiguous
+    with pytest.raises(ValueError, match="no fold held out episode seed 0 in living_room"):
+        model_for_seed(folds, 0, "toy", "living_room")  # a training seed: no fold may
+
+
 def test_a_set_where_no_fold_held_a_seed_out_is_refused_before_any_episode(tmp_path):
     from agents.evaluation.compare import EpisodeSpec, run_specs
 

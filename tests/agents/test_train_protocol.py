@@ -33,3 +33,13 @@ def test_bad_protocol_and_imitation_target_are_refused_by_name():
     with pytest.raises(ValueError, match="unknown imitation target 'touch'; valid: oracle, oracle-touch"):
         imitation.Args(target="touch")
     assert imitation.Args(target="oracle-touch").target == "oracle-touch"
+
+
+def test_a_leave_one_kind_out_fold_trains_on_its_pool_and_records_it():
+    args = imitation.Args(protocol="v1", workspace="CS,LR,CR", train_seeds=(0, 1), eval_seeds=(2,))
+    kinds = ["convenience_store", "living_room", "conference_room"]
+    assert args.record("model.pt", 256)["train_workspaces"] == kinds
+    assert {opts["workspace"] for _, opts in imitation.episodes(args)} == set(kinds)
+    assert len(imitation.episodes(args)) == 2 * 3 * 2  # seeds x kinds x groups
+    with pytest.raises(ValueError, match="unknown workspace 'CS,garage'"):
+        imitation.Args(workspace="CS,garage").train_workspaces()

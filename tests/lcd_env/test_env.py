@@ -208,3 +208,19 @@ def test_reset_options(tiny_kwargs):
     with pytest.raises(ValueError, match="unknown workspace"):
         env.reset(seed=0, options={"workspace": "garage"})
     env.close()
+
+
+def test_a_workspace_pool_draws_one_of_its_kinds_and_bad_pools_are_refused(tiny_kwargs):
+    from lcd_env.settings import check_workspace, workspace_pool
+
+    assert check_workspace("CS,LR") == "convenience_store,living_room"
+    assert workspace_pool("convenience_store,living_room") == ("convenience_store", "living_room")
+    assert len(workspace_pool("random")) == 4 and check_workspace("LR") == "living_room"
+    with pytest.raises(ValueError, match="names a kind twice"):
+        check_workspace("LR,living_room")
+    with pytest.raises(ValueError, match="unknown workspace 'LR,garage'"):
+        check_workspace("LR,garage")
+    env = gym.make("LCD-Tiny-v0", **{**tiny_kwargs, "workspace": "living_room,convenience_store"})
+    _, info = env.reset(seed=0)
+    assert info["workspace"] in ("living_room", "convenience_store")
+    env.close()
