@@ -21,6 +21,7 @@ as the REINFORCE agent does; ``lcd run`` and the comparison load it the same way
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import sys
 from dataclasses import dataclass
@@ -66,6 +67,9 @@ class Args(CommonArgs):
     """width of the scorer"""
     target: str = "oracle"
     """the control imitated: oracle (candidates mostly on real change) or oracle-touch (any real pixel)"""
+    leave_one_kind_out: bool = False
+    """collect the drives of every kind of --workspace once, then fit one fold per kind on the other kinds:
+    OUT/<kind>/ (a set of folds; each fold's sidecar names the kinds it trained on)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -73,6 +77,10 @@ class Args(CommonArgs):
             raise ValueError(f"unknown imitation target {self.target!r}; valid: {', '.join(TARGETS)}")
         if self.epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {self.epochs}")
+        if self.leave_one_kind_out and len(self.train_workspaces()) < 2:
+            raise ValueError(
+                f"leave_one_kind_out needs a --workspace of two or more kinds ('random' or a pool), got {self.workspace!r}"
+            )
 
 
 def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
@@ -83,13 +91,15 @@ def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
             for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
 
 
-def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray]:
-    """Observations of the training drives, the oracle's admission of each (valid slots), their seeds."""
+def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray, np.ndarray]:
+    """Observations of the training drives, the oracle's admission of each (valid slots), their seeds and
+    workspace kinds."""
     env_id, env_kwargs = args.env_spec()
     env = make_env(env_id, {k: v for k, v in env_kwargs.items() if k != "seed_pool"})
     observations: list[dict[str, np.ndarray]] = []
     labels: list[np.ndarray] = []
     seeds: list[int] = []
+    kinds: list[str] = []
     plan = episodes(args)
     drives = args.rounds or 1
     bar = tqdm(total=min(args.timesteps, len(plan) * drives), desc="imitation: drives",
@@ -99,18 +109,19 @@ def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], 
             obs, _ = env.reset(seed=seed, options=options)
             for i in range(drives):
                 if len(observations) >= args.timesteps:
-                    return observations, labels, np.array(seeds)
+                    return observations, labels, np.array(seeds), np.array(kinds)
                 truth = target_labels(env, args.target) & (obs["valid"] > 0.5)
                 observations.append(obs)
                 labels.append(truth)
                 seeds.append(seed)
+                kinds.append(options["workspace"])
                 bar.update()
                 if i + 1 < drives:  # on to the next drive, admitting as the target does (filter on)
                     obs, *_ = env.step(np.concatenate([truth, [True]]).astype(np.int8))
     finally:
         bar.close()
         env.close()
-    return observations, labels, np.array(seeds)
+    return observations, labels, np.array(seeds), np.array(kinds)
 
 
 Drives = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]  # candidates, valid, state, labels
@@ -187,18 +198,47 @@ def select_epochs(drives: Drives, groups: np.ndarray, args: Args) -> tuple[int, 
 
 
 def train(args: Args) -> TrainResult:
-    """Collect the training drives, fit the scorer; save ``model.pt`` and its sidecar under ``args.out``."""
+    """Collect the training drives, fit the scorer; save ``model.pt`` and its sidecar under ``args.out``
+    (with ``leave_one_kind_out``: one fold per kind under ``args.out/<kind>/``; the last fold's result)."""
     if args.agent != "imitation":
         raise ValueError(f"agent {args.agent!r} is not the imitation agent")
     if args.env != "lcd":
         raise ValueError("the imitation agent trains on an LCD env (it reads candidate_truth() of its rooms)")
     args.check_extras()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    Path(args.out).mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
-    observations, labels, groups = collect(args)
+    observations, labels, groups, kinds = collect(args)
     if not observations:
         raise ValueError("imitation: no training drives collected (timesteps or train_seeds empty?)")
+    if not args.leave_one_kind_out:
+        return _fit_and_save(args, observations, labels, groups)
+    if len(observations) < len(episodes(args)) * (args.rounds or 1):
+        raise ValueError(f"leave_one_kind_out: timesteps {args.timesteps} cut the collection short; raise it")
+    return fit_folds(args, observations, labels, groups, kinds)[-1]
+
+
+def fit_folds(args: Args, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray], groups: np.ndarray,
+              kinds: np.ndarray) -> list[TrainResult]:  # fmt: skip
+    """One fold per kind of ``args``' workspace pool, fitted on the drives of the other kinds and saved under
+    ``args.out/<kind>/`` with the sidecar of the run that trains it alone (``--workspace`` the other kinds)."""
+    pool = args.train_workspaces()
+    results = []
+    for held in pool:
+        keep = [i for i, k in enumerate(kinds) if k != held]
+        fold = dataclasses.replace(args, workspace=",".join(k for k in pool if k != held),
+                                   out=str(Path(args.out) / held), leave_one_kind_out=False)  # fmt: skip
+        Path(fold.out).mkdir(parents=True, exist_ok=True)
+        results.append(
+            _fit_and_save(fold, [observations[i] for i in keep], [labels[i] for i in keep], groups[keep])
+        )
+    return results
+
+
+def _fit_and_save(
+    args: Args, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray], groups: np.ndarray
+) -> TrainResult:
+    """Fit the scorer to ``observations``' labels (epochs chosen by leaving a seed out); save it and its sidecar."""
+    out = Path(args.out)
     k, f = observations[0]["candidates"].shape
     drives = as_tensors(observations, labels)
     epochs, held_curve = select_epochs(drives, groups, args)

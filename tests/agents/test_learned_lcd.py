@@ -115,9 +115,9 @@ def test_imitation_on_lcd_tiny_collects_one_drive_per_room_and_names_what_it_lac
                                 progress_bar=False, tensorboard=False)  # fmt: skip
     assert imitation.episodes(args) == [(s, {"workspace": "living_room", "test_group": g})
                                               for s in (0, 1) for g in (1, 2)]  # fmt: skip
-    observations, labels, seeds = imitation.collect(args)
+    observations, labels, seeds, kinds = imitation.collect(args)
     assert len(observations) == 4 and all(lab.shape == (64,) for lab in labels)
-    assert seeds.tolist() == [0, 0, 1, 1]
+    assert seeds.tolist() == [0, 0, 1, 1] and kinds.tolist() == ["living_room"] * 4
     assert all(not lab[o["valid"] < 0.5].any() for o, lab in zip(observations, labels))
     with pytest.raises(ValueError, match="needs real and false candidates"):
         imitation.train(args)

@@ -43,3 +43,42 @@ def test_a_leave_one_kind_out_fold_trains_on_its_pool_and_records_it():
     assert len(imitation.episodes(args)) == 2 * 3 * 2  # seeds x kinds x groups
     with pytest.raises(ValueError, match="unknown workspace 'CS,garage'"):
         imitation.Args(workspace="CS,garage").train_workspaces()
+
+
+def test_leave_one_kind_out_fits_each_fold_as_its_own_run_would(tmp_path):
+    """fit_folds on drives of three kinds: fold k is the model a run on the two other kinds fits, bit for bit."""
+    import json
+
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    kinds_all = ["convenience_store", "living_room", "conference_room"]
+    observations, labels, seeds, kinds = [], [], [], []
+    for seed in (0, 1):
+        for kind in kinds_all:
+            valid = np.zeros(8, np.float32)
+            valid[:6] = 1
+            cand = rng.uniform(-1, 1, (8, 36)).astype(np.float32)
+            observations.append(
+                {"candidates": cand, "valid": valid, "state": rng.uniform(0, 1, 10).astype(np.float32)}
+            )
+            labels.append((cand[:, 0] > 0) & (valid > 0))
+            seeds.append(seed)
+            kinds.append(kind)
+    args = imitation.Args(protocol="v1", workspace="CS,LR,CR", train_seeds=(0, 1), eval_seeds=(2,), epochs=5,
+                          leave_one_kind_out=True, out=str(tmp_path / "set"), progress_bar=False,
+                          tensorboard=False)  # fmt: skip
+    results = imitation.fit_folds(args, observations, labels, np.array(seeds), np.array(kinds))
+    assert [r.model.parent.name for r in results] == kinds_all
+    for held, res in zip(kinds_all, results):
+        meta = json.loads(res.sidecar.read_text())
+        assert meta["train_workspaces"] == [k for k in kinds_all if k != held] and meta["drives"] == 4
+        assert "--no-leave-one-kind-out" in meta["command"]
+        alone = imitation.Args(**{**vars(args), "workspace": ",".join(meta["train_workspaces"]),
+                                  "leave_one_kind_out": False, "out": str(tmp_path / f"alone-{held}")})  # fmt: skip
+        keep = [i for i, k in enumerate(kinds) if k != held]
+        imitation._fit_and_save(alone, [observations[i] for i in keep], [labels[i] for i in keep],
+                                np.array(seeds)[keep])  # fmt: skip
+        assert (tmp_path / f"alone-{held}" / "model.pt").read_bytes() == res.model.read_bytes()
+    with pytest.raises(ValueError, match="leave_one_kind_out needs a --workspace of two or more kinds"):
+        imitation.Args(workspace="living_room", leave_one_kind_out=True)
