@@ -127,7 +127,8 @@ def contact_sheet(
         dsize = (max(1, round(w * scale)), max(1, round(h * scale)))
         tiles = [cv2.resize(prior.rgb, dsize, interpolation=cv2.INTER_AREA)]
         if show_mask:
-            m = cv2.resize(prior.mask.astype(np.uint8) * 255, dsize, cv2.INTER_NEAREST)
+            # the third positional is dst, so the mask is resized bilinearly; kept as the sheets were made
+            m = cv2.resize(prior.mask.astype(np.uint8) * 255, dsize, cv2.INTER_NEAREST)  # type: ignore[call-overload]
             tiles.append(np.repeat(m[:, :, None], 3, axis=2))
         r, c = divmod(i, columns)
         for k, tile in enumerate(tiles):

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -117,7 +117,8 @@ class BankDefects:
         unknown = sorted(set(values) - set(names))
         if unknown:
             raise ValueError(f"BankDefects: unknown field(s) {unknown}; valid fields: {', '.join(names)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+        kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+        return cls(**kwargs)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-native values (ranges as lists); ``from_dict(to_dict())`` is the same config."""
@@ -131,7 +132,7 @@ def check_kind(kind: str) -> str:
     return kind
 
 
-def _is_number(value: object) -> bool:
+def _is_number(value: object) -> TypeGuard[int | float | np.integer | np.floating]:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
@@ -149,13 +150,13 @@ def _range(
 ) -> None:
     kind = "integers" if integer else "numbers"
     interval = f"({low}, {high}]" if open_low else f"[{low}, {high}]"
-    ok = isinstance(value, tuple) and len(value) == 2 and all(_is_number(v) for v in value)
-    if ok and integer:
-        ok = all(isinstance(v, (int, np.integer)) for v in value)
-    if ok:
-        lo, hi = float(value[0]), float(value[1])  # type: ignore[index]
-        ok = math.isfinite(lo) and math.isfinite(hi) and lo <= hi and hi <= high
-        ok = ok and (lo > low if open_low else lo >= low)
+    ok = False
+    if isinstance(value, tuple) and len(value) == 2 and all(_is_number(v) for v in value):
+        ok = not integer or all(isinstance(v, (int, np.integer)) for v in value)
+        if ok:
+            lo, hi = float(value[0]), float(value[1])
+            ok = math.isfinite(lo) and math.isfinite(hi) and lo <= hi and hi <= high
+            ok = ok and (lo > low if open_low else lo >= low)
     if not ok:
         raise ValueError(
             f"BankDefects.{name} must be a (low, high) pair of {kind} in {interval} with low <= high, "

@@ -156,7 +156,7 @@ class PriorFilter:
             sampled = sample_background_crops(backgrounds, n, sizes, rng, cfg.box_scale, cfg.min_box)
         if not negatives and not sampled:
             raise ValueError("fit needs negatives: pass negatives and/or backgrounds to crop from")
-        x = np.concatenate([self._edges(list(positives)), self._edges(negatives + sampled)])
+        x = np.concatenate([self._edges(list(positives)), self._edges([*negatives, *sampled])])
         y = np.concatenate([np.ones(len(positives)), np.zeros(len(negatives) + len(sampled))])
         losses, accs = self._train(x, y.astype(np.float32), rng)
         self.report = FitReport(len(positives), len(negatives) + len(sampled), len(sampled),

@@ -74,7 +74,8 @@ class FilterConfig:
         unknown = sorted(set(data) - fields)
         if unknown:
             raise ValueError(f"unknown FilterConfig keys {unknown}; valid ones: {sorted(fields)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(**kwargs)
 
 
 FILTER_PRESETS: dict[str, FilterConfig] = {

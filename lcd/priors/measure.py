@@ -110,7 +110,9 @@ def coco_check(root: Path, preset: str, seeds: int) -> None:
                 root / "annotations" / f"instances_{name}.json", root / name, min_area=400
             )
         images = [
-            cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in sorted((root / name).iterdir())
+            # imread gives None for an unreadable file, on which cvtColor raises (the stubs want an array)
+            cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB)  # type: ignore[arg-type]
+            for f in sorted((root / name).iterdir())
         ]
         return result.priors, images
 

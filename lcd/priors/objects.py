@@ -23,7 +23,7 @@ _WHITE = (1.0, 1.0, 1.0, 1.0)
 _Y90 = quat_axis_angle((0, 1, 0), np.pi / 2)  # turns a z-axis cylinder or capsule onto x
 
 
-def _along(a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
+def _along(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
     """Quaternion turning +z onto the direction from ``a`` to ``b``."""
     d = (b - a) / np.linalg.norm(b - a)
     axis = np.cross([0.0, 0.0, 1.0], d)
@@ -32,13 +32,18 @@ def _along(a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
     return quat_axis_angle(tuple(axis), float(np.arccos(np.clip(d[2], -1, 1))))
 
 
+def _shade(rgba: tuple[float, ...], k: float) -> tuple[float, float, float, float]:
+    """``rgba``'s colour scaled by ``k``, opaque."""
+    return (rgba[0] * k, rgba[1] * k, rgba[2] * k, 1.0)
+
+
 def _capsule(a: np.ndarray, b: np.ndarray, radius: float, rgba) -> Part:
     a, b = np.asarray(a, float), np.asarray(b, float)
     return Part("capsule", rgba, tuple((a + b) / 2), _along(a, b), radius=radius,
                 length=float(np.linalg.norm(b - a)))  # fmt: skip
 
 
-def _metal_or_plastic(rng: np.random.Generator) -> tuple[float, ...]:
+def _metal_or_plastic(rng: np.random.Generator) -> tuple[float, float, float, float]:
     if rng.random() < 0.65:
         return hsv(rng.uniform(0.55, 0.65), rng.uniform(0.0, 0.08), rng.uniform(0.45, 0.75))
     return hsv(rng.random(), rng.uniform(0.5, 0.9), rng.uniform(0.6, 0.95))
@@ -157,7 +162,7 @@ def banana(rng: np.random.Generator) -> list[Part]:
 def cup(rng: np.random.Generator) -> list[Part]:
     r, h = rng.uniform(0.035, 0.045), rng.uniform(0.08, 0.11)
     colour = hsv(rng.random(), rng.uniform(0.0, 0.8), rng.uniform(0.75, 0.98))
-    inside = tuple(c * 0.55 for c in colour[:3]) + (1.0,)
+    inside = _shade(colour, 0.55)
     a = np.linspace(-np.pi / 2 + 0.3, np.pi / 2 - 0.3, 12)
     ha, hb = rng.uniform(0.025, 0.035), h * rng.uniform(0.28, 0.36)
     centres = np.stack([r * 0.9 + ha * np.cos(a), np.zeros_like(a), h * 0.52 + hb * np.sin(a)], 1)
@@ -184,7 +189,7 @@ def handbag(rng: np.random.Generator) -> list[Part]:
         hsv(rng.random(), 0.5, 0.8),
     ]
     colour = leather[rng.integers(len(leather))]
-    trim = tuple(c * 0.7 for c in colour[:3]) + (1.0,)
+    trim = _shade(colour, 0.7)
     a = np.linspace(0.15, np.pi - 0.15, 14)
     arch = rng.uniform(0.07, 0.12)
     centres = np.stack([hx * 0.55 * np.cos(a), np.zeros_like(a), 2 * hz + arch * np.sin(a)], 1)

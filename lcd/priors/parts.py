@@ -77,7 +77,7 @@ def bounding_sphere(parts: list[Part]) -> tuple[np.ndarray, float]:
     return centre, float((np.linalg.norm(centres - centre, axis=1) + radii).max())
 
 
-def quat_axis_angle(axis: tuple[float, float, float], angle: float) -> tuple[float, ...]:
+def quat_axis_angle(axis: tuple[float, float, float], angle: float) -> tuple[float, float, float, float]:
     """Unit quaternion (x, y, z, w) of a rotation by ``angle`` radians about ``axis``."""
     a = np.asarray(axis, np.float64)
     a = a / np.linalg.norm(a)
@@ -85,7 +85,7 @@ def quat_axis_angle(axis: tuple[float, float, float], angle: float) -> tuple[flo
     return (a[0] * s, a[1] * s, a[2] * s, float(np.cos(angle / 2)))
 
 
-def quat_mul(q: tuple[float, ...], r: tuple[float, ...]) -> tuple[float, ...]:
+def quat_mul(q: tuple[float, ...], r: tuple[float, ...]) -> tuple[float, float, float, float]:
     """Hamilton product ``q * r`` (apply ``r`` first), quaternions as (x, y, z, w)."""
     x1, y1, z1, w1 = q
     x2, y2, z2, w2 = r

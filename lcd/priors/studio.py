@@ -174,8 +174,8 @@ class StudioRenderer:
             lightAmbientCoeff=cfg.ambient, lightDiffuseCoeff=cfg.diffuse,
             lightSpecularCoeff=cfg.specular, physicsClientId=cid,
         )  # fmt: skip
-        rgb = np.asarray(rgba, np.uint8).reshape(side, side, 4)[:, :, :3].astype(np.float32)
-        cover = (np.asarray(seg).reshape(side, side) >= 0).astype(np.float32)
+        rgb: np.ndarray = np.asarray(rgba, np.uint8).reshape(side, side, 4)[:, :, :3].astype(np.float32)
+        cover: np.ndarray = (np.asarray(seg).reshape(side, side) >= 0).astype(np.float32)
         rgb[cover == 0] = cfg.background
         if cfg.supersample > 1:
             rgb = cv2.resize(rgb, (cfg.size, cfg.size), interpolation=cv2.INTER_AREA)

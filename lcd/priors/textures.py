@@ -29,7 +29,7 @@ def _to_uint8(rgb: np.ndarray) -> np.ndarray:
 
 def _icosahedron() -> np.ndarray:
     g = (1 + 5**0.5) / 2
-    v = [(0, s1, s2 * g) for s1 in (-1, 1) for s2 in (-1, 1)]
+    v: list[tuple[float, float, float]] = [(0, s1, s2 * g) for s1 in (-1, 1) for s2 in (-1, 1)]
     v = v + [(s1, s2 * g, 0) for s1 in (-1, 1) for s2 in (-1, 1)]
     v = v + [(s2 * g, 0, s1) for s1 in (-1, 1) for s2 in (-1, 1)]
     a = np.array(v, np.float64)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 PRESETS = ("tiny", "quick", "paper")
 WORKSPACE_KINDS = ("convenience_store", "conference_room", "living_room", "corridor")
@@ -78,7 +79,7 @@ _PRESETS: dict[str, SimConfig] = {
 }
 
 
-def sim_config(preset: str = "quick", **overrides: object) -> SimConfig:
+def sim_config(preset: str = "quick", **overrides: Any) -> SimConfig:
     """The simulator config of ``preset`` ("tiny", "quick", "paper"), with field overrides."""
     if preset not in _PRESETS:
         raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")

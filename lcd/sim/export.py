@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import asdict
 from pathlib import Path
+from typing import cast
 
 from lcd.data.folder import write_folder
 from lcd.data.png import write_png
@@ -47,8 +48,10 @@ def export_workspace(
     by_name = {r.name: r for r in rounds}
     live = pick_frames(by_name["group1"].frames, sheet_frames)
     ref = by_name["reference"].frames
+    # the simulator gives every frame of a live round its reference frame's index
     sheet = contact_sheet(
-        [(ref[f.reference_index], f) for f in live], title=f"{ws.code} seed {ws.seed}: group 1 round"
+        [(ref[cast(int, f.reference_index)], f) for f in live],
+        title=f"{ws.code} seed {ws.seed}: group 1 round",
     )
     write_png(root / "contact_sheet.png", sheet)
     return root

@@ -44,7 +44,11 @@ _FACES = (
 
 def _box_template() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[int]]:
     """Unit-box corner signs (24, 3), normals (24, 3), base uvs (24, 2), u/v axes (24, 2), indices."""
-    signs, normals, base_uv, axes, idx = [], [], [], [], []
+    signs: list[np.ndarray] = []
+    normals: list[list[float]] = []
+    base_uv: list[list[float]] = []
+    axes: list[tuple[int, int]] = []
+    idx: list[int] = []
     for n, u, v in _FACES:
         ua = int(np.flatnonzero(u)[0])
         va = int(np.flatnonzero(v)[0])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -140,7 +141,7 @@ class Placer:
                         if box[0] <= x <= box[2] and box[1] <= y <= box[3]:
                             z, name = s.z, s.name
                 else:
-                    s = tops[rng.choice(self._top_cdf)]  # type: ignore[arg-type]
+                    s = tops[rng.choice(self._top_cdf)]  # type: ignore[arg-type]  # _top_cdf is None only when tops is empty
                     x = rng.uniform(s.centre[0] - s.half[0], s.centre[0] + s.half[0])
                     y = rng.uniform(s.centre[1] - s.half[1], s.centre[1] + s.half[1])
                     z, name = s.z, s.name
@@ -207,8 +208,9 @@ class _Draws:
         start = self._start
         assert start is not None
         bits.state = start
-        bits.advance(self._used)  # doubles are whole 64-bit outputs; advance drops a pending half word:
-        state = bits.state
+        ahead = cast(np.random.PCG64, bits)  # _ahead: a PCG64 or PCG64DXSM, both of which advance
+        ahead.advance(self._used)  # doubles are whole 64-bit outputs; advance drops a pending half word:
+        state = dict(bits.state)
         state["has_uint32"], state["uinteger"] = start["has_uint32"], start["uinteger"]
         bits.state = state
 

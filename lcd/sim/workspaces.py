@@ -159,9 +159,9 @@ def corridor(b: SceneBuilder) -> Layout:
             x += rng.uniform(2.5, 4.5)
     bench_depth = 0.32
     for _ in range(int(rng.integers(1, 3))):
-        sy = float(rng.choice([-1, 1]))
+        side = float(rng.choice([-1, 1]))
         bx = rng.uniform(-length / 2 + 2.0, length / 2 - 2.0)
-        cabinet(b, "bench", bx, sy * (width / 2 - bench_depth / 2), 0.7, bench_depth / 2, 0.45, "wood")
+        cabinet(b, "bench", bx, side * (width / 2 - bench_depth / 2), 0.7, bench_depth / 2, 0.45, "wood")
     cabinet(b, "cabinet", length / 2 - 0.3, 0.0, 0.25, min(0.5, width / 4), 1.0, "metal")
     ex = rng.uniform(-2.0, 2.0)
     b.cylinder("extinguisher", (ex, -width / 2 + 0.1, 0.3), 0.08, 0.55, (0.8, 0.05, 0.05, 1))
