@@ -92,8 +92,8 @@ def difference_map(
             ``valid`` that is not (H, W) bool.
     """
     valid = _check(ref, live, valid)
-    a = ref.astype(np.float32)
-    b = np.where(valid[..., None], live, ref).astype(np.float32)
+    a: np.ndarray = ref.astype(np.float32)
+    b: np.ndarray = np.where(valid[..., None], live, ref).astype(np.float32)
     if config.blur_sigma > 0:
         a = cv2.GaussianBlur(a, (0, 0), config.blur_sigma)
         b = cv2.GaussianBlur(b, (0, 0), config.blur_sigma)
@@ -123,7 +123,7 @@ def _disk(radius: int) -> np.ndarray:
 
 def _clean(mask: np.ndarray, config: BaselineConfig) -> np.ndarray:
     """Opening, closing and minimum-area filtering of a bool mask."""
-    out = mask.astype(np.uint8)
+    out: np.ndarray = mask.astype(np.uint8)
     if config.open_radius > 0:
         out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(config.open_radius))
     if config.close_radius > 0:

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -58,14 +59,15 @@ def align_round(
         raise ValueError(f"align_round workers must be >= 1, got {n}")
 
     def one(frame: Frame) -> Alignment:
-        return align(reference.frames[frame.reference_index].rgb, frame.rgb, method)
+        index = cast(int, frame.reference_index)  # every live frame's is checked above
+        return align(reference.frames[index].rgb, frame.rgb, method)
 
     bar = tqdm(total=len(live.frames), desc=f"align {live.name}", disable=not progress, leave=False)
     with bar, ThreadPoolExecutor(n) if n > 1 else nullcontext() as pool:
         results = pool.map(one, live.frames) if pool is not None else map(one, live.frames)
         refs, lives, changes, valids, alignments = [], [], [], [], []
         for frame, a in zip(live.frames, results, strict=True):
-            ref = reference.frames[frame.reference_index].rgb
+            ref = reference.frames[cast(int, frame.reference_index)].rgb  # checked above
             gt = frame.change_mask if frame.change_mask is not None else np.zeros(a.valid.shape, bool)
             refs.append(ref)
             # Outside the warp the live image is undefined: show the detector the reference there,

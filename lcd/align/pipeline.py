@@ -107,7 +107,7 @@ def _keypoint_homography(
         size = (round(width * scale), round(height * scale))
         g_ref = cv2.resize(g_ref, size, interpolation=cv2.INTER_CUBIC)
         g_live = cv2.resize(g_live, size, interpolation=cv2.INTER_CUBIC)
-    orb = cv2.ORB_create(nfeatures=config.orb_features)
+    orb = cv2.ORB.create(nfeatures=config.orb_features)
     kp_ref, des_ref = orb.detectAndCompute(g_ref, None)
     kp_live, des_live = orb.detectAndCompute(g_live, None)
     if des_ref is None or des_live is None or len(kp_ref) < 2 or len(kp_live) < 2:
@@ -116,8 +116,8 @@ def _keypoint_homography(
     good = [p[0] for p in pairs if len(p) == 2 and p[0].distance < config.ratio * p[1].distance]
     if len(good) < max(config.min_inliers, 4):
         return None, 0.0, f"{len(good)} matches < {max(config.min_inliers, 4)}"
-    src = np.float32([kp_live[m.queryIdx].pt for m in good]) / scale
-    dst = np.float32([kp_ref[m.trainIdx].pt for m in good]) / scale
+    src = np.array([kp_live[m.queryIdx].pt for m in good], np.float32) / scale
+    dst = np.array([kp_ref[m.trainIdx].pt for m in good], np.float32) / scale
     params = cv2.UsacParams()
     params.threshold = config.ransac_px
     params.maxIterations = config.ransac_iterations
@@ -194,7 +194,7 @@ def _ecc_homography(
         guess = down @ warp @ up
         guess = guess[:2] if motion == cv2.MOTION_AFFINE else guess
         try:
-            rho, found = cv2.findTransformECC(
+            rho, found = cv2.findTransformECC(  # type: ignore[call-overload]  # stubs refuse inputMask=None here
                 pyr_ref[level], pyr_live[level], guess.copy(), motion, criteria, None, 3
             )
         except cv2.error:
@@ -240,8 +240,9 @@ def _flow_refine(
     """Dense DIS refinement after the global warp ``h``: (warped, valid, displacement)."""
     height, width = ref.shape[:2]
     globally, _ = _warp_homography(live, h)
-    dis = cv2.DISOpticalFlow_create(_DIS_PRESETS[config.flow_preset])
-    step = dis.calc(_grey(ref), _grey(globally), None)  # ref(x) ~ globally(x + step(x))
+    dis = cv2.DISOpticalFlow.create(_DIS_PRESETS[config.flow_preset])
+    # ref(x) ~ globally(x + step(x)); flow=None lets OpenCV allocate the output, which its stubs do not allow
+    step = dis.calc(_grey(ref), _grey(globally), None)  # type: ignore[call-overload]  # flow=None: see above
     ys, xs = np.mgrid[0:height, 0:width].astype(np.float32)
     pts = np.dstack([xs + step[..., 0], ys + step[..., 1]]).reshape(1, -1, 2)
     src = cv2.perspectiveTransform(pts.astype(np.float64), np.linalg.inv(h))[0]

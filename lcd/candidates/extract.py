@@ -77,7 +77,7 @@ def _check_residual(residual: np.ndarray | float | None, shape: tuple[int, int])
         residual = residual.item()
     if not isinstance(residual, Real) or isinstance(residual, bool):
         raise ValueError(f"residual must be None, a scalar or an (H, W) map, got {type(residual).__name__}")
-    if not np.isfinite(residual) or residual < 0:
+    if not np.isfinite(residual) or residual < 0:  # type: ignore[call-overload]  # stubs lack numbers.Real; float() first would pass Fractions np refuses
         raise ValueError(f"residual must be finite and non-negative, got {residual}")
     return float(residual)
 

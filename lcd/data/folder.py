@@ -294,24 +294,24 @@ def _read_frame(root: Path, fe: Any, k0: CameraIntrinsics, where: str) -> Frame:
     ref = fe.get("reference_index")
     if ref is not None and (not isinstance(ref, int) or isinstance(ref, bool)):
         raise DatasetError(f"{where}: reference_index must be an integer or null, got {ref!r}")
-    paths = {}
-    for key in _FILES:
+    if fe.get("rgb") is None:
+        raise DatasetError(f"{where}: missing key 'rgb' (every frame needs an image)")
+    rgb_path = safe_path(root, fe["rgb"], f"{where} rgb")
+    paths: dict[str, Path | None] = {"rgb": rgb_path}
+    for key in _FILES[1:]:  # the files besides "rgb"
         rel = fe.get(key)
-        if key == "rgb" and rel is None:
-            raise DatasetError(f"{where}: missing key 'rgb' (every frame needs an image)")
         paths[key] = None if rel is None else safe_path(root, rel, f"{where} {key}")
-    size = png_size(paths["rgb"])
+    size = png_size(rgb_path)
     if size != (k.width, k.height):
         raise DatasetError(
-            f"{paths['rgb']}: image is {size[0]}x{size[1]} but the intrinsics say {k.width}x{k.height}"
+            f"{rgb_path}: image is {size[0]}x{size[1]} but the intrinsics say {k.width}x{k.height}"
         )
     for key in ("mask", "instances", "depth"):
-        if paths[key] is not None and png_size(paths[key]) != size:
-            other = png_size(paths[key])
-            raise DatasetError(
-                f"{paths[key]}: {key} is {other[0]}x{other[1]} but its image is {size[0]}x{size[1]}"
-            )
-    rgb = read_png(paths["rgb"], "rgb")
+        path = paths[key]
+        if path is not None and png_size(path) != size:
+            other = png_size(path)
+            raise DatasetError(f"{path}: {key} is {other[0]}x{other[1]} but its image is {size[0]}x{size[1]}")
+    rgb = read_png(rgb_path, "rgb")
     mask = None
     if paths["mask"] is not None:
         raw = read_png(paths["mask"], "gray8")

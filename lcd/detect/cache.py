@@ -44,7 +44,7 @@ def _feature_shapes(cfg: DetectorConfig) -> tuple[tuple[int, int, int], ...]:
         x = torch.empty(1, 3, cfg.height, cfg.width)
         with torch.no_grad():
             feats = model.encode(x, x)
-    return tuple(tuple(f.shape[1:]) for f in feats)
+    return tuple((f.shape[1], f.shape[2], f.shape[3]) for f in feats)  # (C, H, W) per level
 
 
 def cache_bytes_per_pair(cfg: DetectorConfig) -> int:

@@ -157,7 +157,7 @@ class DetectorConfig:
         unknown = sorted(set(data) - fields)
         if unknown:
             raise ValueError(f"unknown DetectorConfig fields {unknown}")
-        kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         return DetectorConfig(**kwargs)
 
 

@@ -91,7 +91,7 @@ class _CorrelationFunction(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(ctx, f1: torch.Tensor, f2: torch.Tensor, r: int, stride: int) -> torch.Tensor:  # type: ignore[override]
+    def forward(ctx, f1: torch.Tensor, f2: torch.Tensor, r: int, stride: int) -> torch.Tensor:
         f2p = F.pad(f2, (r, r, r, r))  # (B, C, H + 2r, W + 2r), zeros outside
         ctx.save_for_backward(f1, f2p)
         ctx.r, ctx.stride = r, stride
@@ -99,7 +99,7 @@ class _CorrelationFunction(torch.autograd.Function):
 
     @staticmethod
     @torch.autograd.function.once_differentiable
-    def backward(ctx, grad: torch.Tensor):  # type: ignore[override]
+    def backward(ctx, grad: torch.Tensor):
         f1, f2p = ctx.saved_tensors
         r, stride = ctx.r, ctx.stride
         _, c, h, w = f1.shape

@@ -128,6 +128,9 @@ class CSCDNet(nn.Module):
         cfg: the detector config (encoder width/blocks, correlation, decoder).
     """
 
+    pixel_mean: torch.Tensor  # (1, 3, 1, 1) buffer, set in __init__
+    pixel_std: torch.Tensor  # (1, 3, 1, 1) buffer, set in __init__
+
     def __init__(self, cfg: DetectorConfig) -> None:
         super().__init__()
         self.cfg = cfg
@@ -156,7 +159,7 @@ class CSCDNet(nn.Module):
         self._encoder_frozen = False
 
     # --- encoder -------------------------------------------------------------------------
-    def encoders(self) -> list[nn.Module]:
+    def encoders(self) -> list[ResNet]:
         """The two encoder branches (everything :meth:`encode` has weights in)."""
         return [self.encoder_ref, self.encoder_live]
 

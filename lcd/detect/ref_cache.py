@@ -75,7 +75,7 @@ class RefFeatureCache:
         """``compute()`` (the model's ``encode_ref`` of the uint8 batch ``ref``), from the cache when seen."""
         batch = np.ascontiguousarray(ref)
         h = hashlib.sha256(repr((batch.shape, batch.dtype.str)).encode())
-        h.update(batch)
+        h.update(batch.data)  # the array's buffer, as hashing the array itself
         key = (self._weights_digest(model), h.hexdigest())
         hit = self._lru.get(key)
         if hit is not None:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import os
 import queue
 import threading
@@ -59,17 +60,17 @@ def _seeded_torch(seed: int, device: torch.device) -> Iterator[None]:
     devices = [device] if device.type == "cuda" else []
     prev = torch.are_deterministic_algorithms_enabled()
     prev_warn = torch.is_deterministic_algorithms_warn_only_enabled()
-    prev_fill = torch.utils.deterministic.fill_uninitialized_memory
+    prev_fill = torch.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]  # a property of the module's class, unseen by mypy
     with torch.random.fork_rng(devices=devices):
         torch.manual_seed(seed)
         torch.use_deterministic_algorithms(True, warn_only=True)
         # NaN-filling every torch.empty costs a memory pass per allocation; results don't need it
-        torch.utils.deterministic.fill_uninitialized_memory = False
+        torch.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]  # a property of the module's class, unseen by mypy
         try:
             yield
         finally:
             torch.use_deterministic_algorithms(prev, warn_only=prev_warn)
-            torch.utils.deterministic.fill_uninitialized_memory = prev_fill
+            torch.utils.deterministic.fill_uninitialized_memory = prev_fill  # type: ignore[attr-defined]  # a property of the module's class, unseen by mypy
 
 
 def build_detector(
@@ -388,7 +389,7 @@ def predict(
             v = images_to_tensor(live[s : s + batch_size], dev)
             maps = None
             if ref_cache is not None:
-                maps = ref_cache.maps(model, ref[s : s + batch_size], lambda r=r: model.encode_ref(r))
+                maps = ref_cache.maps(model, ref[s : s + batch_size], functools.partial(model.encode_ref, r))
             out.append(torch.sigmoid(model(r, v, maps))[:, 0].float().cpu().numpy())
             fault_point("detect.predict")
     model.train(was_training)

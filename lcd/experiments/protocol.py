@@ -64,7 +64,7 @@ POLICIES = (
     "none",
     "noisy-oracle:P",
 )  # P: the share of bits flipped
-DEFAULT_VARIANTS = {
+DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
     "v0": {},
     "negative": {"rejected": "negative"},
     "balanced": {"rejected": "negative", "sampling": "balanced", "kb_share": 0.8},

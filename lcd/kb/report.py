@@ -215,13 +215,17 @@ def verify(root: str | Path, decode: bool = False) -> VerifyReport:
         blobs = guarded("reading the blob rows", partial(_blob_rows, conn), None)
         n_gen = guarded("counting generations", partial(_count, conn, "generations"), 0)
         n_entries = guarded("counting entries", partial(_count, conn, "entries"), 0)
-        missing, corrupted = [], []
+        missing: list[str] = []
+        corrupted: list[str] = []
         for sha, kind, h, w, nbytes in blobs or []:
             problem = _check_blob(blobs_dir, sha, kind, (h, w), nbytes, decode)
             if problem:
                 named = guarded("finding the rows that name a blob", partial(_named_by, conn, sha), "?")
                 line = f"{blob_path(blobs_dir, sha)}{'' if problem == 'missing' else ': ' + problem} (named by {named})"
                 (missing if problem == "missing" else corrupted).append(line)
+        orphans: tuple[str, ...]
+        temp: tuple[str, ...]
+        unexpected: tuple[str, ...]
         if not blobs_dir.is_dir():
             orphans, temp, unexpected = (), (), (f"{blobs_dir}: the blobs folder is missing",)
         elif blobs is None:  # without the blob rows every file would look orphaned
@@ -240,7 +244,7 @@ def verify(root: str | Path, decode: bool = False) -> VerifyReport:
     )  # fmt: skip
 
 
-def _size(n: int) -> str:
+def _size(n: float) -> str:
     for unit in ("B", "KiB", "MiB", "GiB"):
         if n < 1024 or unit == "GiB":
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"

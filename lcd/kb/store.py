@@ -197,7 +197,8 @@ class KnowledgeBase:
         if source is not None and source not in SOURCES:
             raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
         g = self._resolve(generation)
-        clauses, params = ["generation <= ?"], [-1 if g is None else g]
+        clauses = ["generation <= ?"]
+        params: list[Any] = [-1 if g is None else g]
         if since is not None:
             clauses.append("generation >= ?")
             params.append(since)
