@@ -37,7 +37,7 @@ from agents.common.args import CommonArgs, TrainResult, make_logger
 from agents.common.envs import make_env
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
-from agents.common.sidecar import write_sidecar
+from agents.common.sidecar import start_clock, write_sidecar
 
 TARGETS = ("oracle", "oracle-touch")
 
@@ -200,6 +200,7 @@ def select_epochs(drives: Drives, groups: np.ndarray, args: Args) -> tuple[int, 
 def train(args: Args) -> TrainResult:
     """Collect the training drives, fit the scorer; save ``model.pt`` and its sidecar under ``args.out``
     (with ``leave_one_kind_out``: one fold per kind under ``args.out/<kind>/``; the last fold's result)."""
+    start_clock()
     if args.agent != "imitation":
         raise ValueError(f"agent {args.agent!r} is not the imitation agent")
     if args.env != "lcd":

@@ -32,7 +32,7 @@ from agents.common import flags
 from agents.common.args import CommonArgs, TrainResult
 from agents.common.envs import eval_env, train_env
 from agents.common.policies import SetPolicy
-from agents.common.sidecar import LEARNED, write_sidecar
+from agents.common.sidecar import LEARNED, start_clock, write_sidecar
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 AGENTS = tuple(name for name, (algo, _) in LEARNED.items() if algo in ("PPO", "MaskablePPO"))
@@ -135,6 +135,7 @@ def callbacks(args: Args) -> CallbackList:
 
 def train(args: Args) -> TrainResult:
     """Train ``args.agent`` for ``args.timesteps`` steps; save the model and its sidecar under ``args.out``."""
+    start_clock()
     if LEARNED[args.agent][0] not in ("PPO", "MaskablePPO"):
         raise ValueError(f"agent {args.agent!r} is not a PPO agent; see agents.reinforce")
     args.check_extras()

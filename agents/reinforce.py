@@ -39,7 +39,7 @@ from agents.common.args import CommonArgs, TrainResult, make_logger
 from agents.common.envs import eval_env, train_env
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
-from agents.common.sidecar import write_sidecar
+from agents.common.sidecar import start_clock, write_sidecar
 
 
 @dataclass(frozen=True)
@@ -255,6 +255,7 @@ def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
 
 def train(args: Args) -> TrainResult:
     """Train the scorer for ``args.timesteps`` steps; save ``model.pt`` and its sidecar under ``args.out``."""
+    start_clock()
     if args.agent != "reinforce":
         raise ValueError(f"agent {args.agent!r} is not the REINFORCE agent; see agents.ppo")
     args.check_extras()

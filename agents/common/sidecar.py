@@ -48,9 +48,25 @@ def versions() -> dict[str, str]:
     return out
 
 
+_CLOCK: list[float] = []  # (wall, CPU) seconds when the current training run started
+
+
+def start_clock() -> None:
+    """Mark the start of a training run: the sidecars it writes record the wall and CPU time since."""
+    _CLOCK[:] = [time.perf_counter(), time.process_time()]
+
+
+def _elapsed() -> dict[str, float]:
+    if not _CLOCK:
+        return {}
+    return {"wall_seconds": round(time.perf_counter() - _CLOCK[0], 1),
+            "cpu_seconds": round(time.process_time() - _CLOCK[1], 1)}  # fmt: skip
+
+
 def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
-    """Write ``out/model.json``: ``record`` (:meth:`agents.common.args.CommonArgs.record`) plus format, versions, time."""
-    meta = {"format": SIDECAR_FORMAT, **record, "versions": versions(),
+    """Write ``out/model.json``: ``record`` (:meth:`agents.common.args.CommonArgs.record`) plus format, the wall
+    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, time."""
+    meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     path = out / "model.json"
     try:

@@ -104,6 +104,7 @@ def test_saved_agent_loads_and_acts(tmp_path, agent):
     assert model_file == res.model and meta["agent"] == agent and meta["max_candidates"] == K
     assert meta["env_id"] == "toy" and meta["timesteps"] == 32 and meta["command"].startswith("lcd train ")
     assert {"torch", "stable-baselines3", "gymnasium", "python"} <= set(meta["versions"])
+    assert 0.0 < meta["wall_seconds"] < 600.0 and 0.0 < meta["cpu_seconds"]  # the run's cost, measured
     env = ToyAdmissionEnv(max_candidates=K)
     for path in (tmp_path, res.model, res.sidecar):  # the folder, the model file or the sidecar
         loaded = load_agent(str(path), env)
