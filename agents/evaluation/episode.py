@@ -35,6 +35,26 @@ def _plain(info: dict[str, Any]) -> dict[str, Any]:
     return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in info.items()}
 
 
+def admission_truth(env: gym.Env[Any, Any], obs: dict[str, Any], action: np.ndarray) -> dict[str, int]:
+    """How ``action`` admits against ground truth (evaluation only, never seen by the agent): the valid
+    slots that touch real change (``real_candidates``), the admitted ones (``admitted_slots``) and the
+    admitted ones that touch real change (``admitted_touching``); empty off an LCD env or on an unlabelled drive.
+
+    Admission precision is ``admitted_touching / admitted_slots``, recall ``admitted_touching / real_candidates``.
+    """
+    overlap_of = getattr(env.unwrapped, "candidate_overlap", None)
+    if overlap_of is None:
+        return {}
+    try:
+        touch = np.asarray(overlap_of()) > 0.0
+    except ValueError:  # an unlabelled drive: no ground truth
+        return {}
+    valid = np.asarray(obs["valid"]) > 0.5
+    admit = (np.asarray(action)[: len(valid)] > 0) & valid
+    return {"real_candidates": int((touch & valid).sum()), "admitted_slots": int(admit.sum()),
+            "admitted_touching": int((touch & admit).sum())}  # fmt: skip
+
+
 def run_episode(
     env: gym.Env[Any, Any], agent: Agent, seed: int, options: dict[str, Any] | None = None
 ) -> Episode:
@@ -44,9 +64,12 @@ def run_episode(
     ep = Episode(agent.name, seed, str(info["dataset"]), _plain(info))
     done = False
     while not done:
-        obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+        action = agent.act(obs)
+        truth = admission_truth(env, obs, action)
+        obs, reward, terminated, truncated, info = env.step(action)
         row = _plain(info)
         row["reward"] = float(reward)
+        row.update(truth)
         ep.steps.append(row)
         ep.episode_return += float(reward)
         done = terminated or truncated
