@@ -102,7 +102,7 @@ class OracleAgent:
         pass
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        truth = np.asarray(self.env.unwrapped.candidate_truth(), bool)  # type: ignore[attr-defined]
+        truth = np.asarray(self.env.unwrapped.candidate_truth(), np.bool_)  # type: ignore[attr-defined]  # LCDEnv method; unwrapped is typed gym.Env
         return _action(truth & _valid(observation), self.filter_generic)
 
 
@@ -117,7 +117,7 @@ class AntiOracleAgent(OracleAgent):
         self.name = "anti-oracle"
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        truth = np.asarray(self.env.unwrapped.candidate_truth(), bool)  # type: ignore[attr-defined]
+        truth = np.asarray(self.env.unwrapped.candidate_truth(), np.bool_)  # type: ignore[attr-defined]  # LCDEnv method; unwrapped is typed gym.Env
         return _action(~truth & _valid(observation), self.filter_generic)
 
 
@@ -135,7 +135,7 @@ class TouchOracleAgent(OracleAgent):
         self.name = "oracle-touch"
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        overlap = np.asarray(self.env.unwrapped.candidate_overlap(), float)  # type: ignore[attr-defined]
+        overlap = np.asarray(self.env.unwrapped.candidate_overlap(), np.float64)  # type: ignore[attr-defined]  # LCDEnv method; unwrapped is typed gym.Env
         return _action((overlap > 0.0) & _valid(observation), self.filter_generic)
 
 
@@ -161,7 +161,7 @@ class NoisyOracleAgent(OracleAgent):
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         valid = _valid(observation)
-        truth = np.asarray(self.env.unwrapped.candidate_truth(), bool)  # type: ignore[attr-defined]
+        truth = np.asarray(self.env.unwrapped.candidate_truth(), np.bool_)  # type: ignore[attr-defined]  # LCDEnv method; unwrapped is typed gym.Env
         admit = truth & valid
         idx = np.flatnonzero(valid)
         exact = self.p * len(idx)

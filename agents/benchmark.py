@@ -152,7 +152,7 @@ def dose_response(
     """Per noisy-oracle level: mean admission precision, final test F and AP; Spearman's rho over the levels."""
     from scipy.stats import spearmanr
 
-    levels = []
+    levels: list[dict[str, Any]] = []
     for (v, policy), recs in sorted(idx.items()):
         if v != variant or not policy.startswith(NOISY):
             continue

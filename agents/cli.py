@@ -15,6 +15,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import cast
 
 from agents import commands
 from agents.commands import UsageError
@@ -32,7 +33,7 @@ class _TrainParser(argparse.ArgumentParser):
     which no other command should pay for.
     """
 
-    def parse_known_args(self, args=None, namespace=None):  # type: ignore[no-untyped-def,override]
+    def parse_known_args(self, args=None, namespace=None):
         if not any(a.dest == "agent" for a in self._actions):
             from agents.trainers import add_train_arguments
 
@@ -76,7 +77,7 @@ def _experiment_args(p: argparse.ArgumentParser, seeds: str, out: str, out_help:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def _add_sim(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def _add_sim(sub: argparse._SubParsersAction) -> None:
     sim = sub.add_parser("sim", help="render a simulated workspace as a folder dataset with a contact sheet")
     sim.add_argument("--workspace", default="living_room",
                      help=f"one of {', '.join(WORKSPACE_KINDS)} (or CS, CR, LR, COR), or 'all'")  # fmt: skip
@@ -94,7 +95,7 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     sim.set_defaults(func=commands.cmd_sim)
 
 
-def _add_kb(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def _add_kb(sub: argparse._SubParsersAction) -> None:
     kb = sub.add_parser("kb", help="inspect a knowledge base: 'info' summarises it, 'verify' checks it")
     kb_sub = kb.add_subparsers(dest="kb_command", required=True)
     kb_info = kb_sub.add_parser("info", help="generations, entries per kind / source, sizes on disk")
@@ -105,7 +106,7 @@ def _add_kb(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     kb.set_defaults(func=commands.cmd_kb)
 
 
-def _add_experiments(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def _add_experiments(sub: argparse._SubParsersAction) -> None:
     gen = sub.add_parser(
         "generic", help="generic detector (generation 1) vs the classical baseline on the 8 datasets"
     )
@@ -132,7 +133,7 @@ def _add_experiments(sub: argparse._SubParsersAction) -> None:  # type: ignore[t
     pap.set_defaults(func=commands.cmd_paper)
 
 
-def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def _add_run(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="one episode of the LCD env with one agent, as a per-drive table")
     run.add_argument("--agent", default="paper", help="paper, paper-no-filter, generic-only, random[:p], "
                      "confidence[:portion], oracle, or the path of a model saved by `lcd train`")  # fmt: skip
@@ -155,7 +156,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     run.set_defaults(func=commands.cmd_run)
 
 
-def _add_train(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def _add_train(sub: argparse._SubParsersAction) -> None:
     train = sub.add_parser(
         "train", help="train a learned agent (PPO, MaskablePPO, REINFORCE): OUT/model.zip or .pt + model.json"
     )
@@ -163,7 +164,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     train.set_defaults(func=commands.cmd_train)
 
 
-def _add_compare(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def _add_compare(sub: argparse._SubParsersAction) -> None:
     cmp_ = sub.add_parser(
         "compare", help="agents x datasets x seeds on the LCD env: test F table, paired test, plot"
     )
@@ -202,7 +203,8 @@ def _saved(args: argparse.Namespace) -> str:
     out = getattr(args, "out", None)
     cache = getattr(args, "cache", None)
     if args.command == "compare":
-        return f"the episodes finished so far are saved in {Path(out) / 'episodes'}; the same command resumes from them"
+        where = Path(cast(str, out)) / "episodes"  # compare's --out has a default
+        return f"the episodes finished so far are saved in {where}; the same command resumes from them"
     if args.command == "paper":
         return f"the runs finished so far are kept in {out}; the same command resumes from them"
     if args.command == "train":

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 from gymnasium import spaces
@@ -76,6 +77,13 @@ def make_spaces(max_candidates: int) -> tuple[spaces.Dict, spaces.MultiBinary]:
         }
     )
     return observation, spaces.MultiBinary(k + 1)
+
+
+def env_spaces(max_candidates: int) -> tuple[spaces.Space[dict[str, np.ndarray]], spaces.MultiBinary]:
+    """:func:`make_spaces` typed for ``gym.Env[dict[str, np.ndarray], np.ndarray]`` (the same objects)."""
+    observation, action = make_spaces(max_candidates)
+    # gymnasium types a Dict space's elements as dict[str, Space]; those of a Dict of Boxes are arrays
+    return cast("spaces.Space[dict[str, np.ndarray]]", observation), action
 
 
 def encode_features(raw: np.ndarray, height: int, width: int) -> np.ndarray:

@@ -19,7 +19,7 @@ from lcd.metrics import Scores
 from lcd.sim.simulator import Workspace
 from lcd_env.encoding import (
     decode_action,
-    make_spaces,
+    env_spaces,
     select_slots,
 )
 from lcd_env.settings import (  # noqa: F401  (the constants are part of this module's API)
@@ -227,7 +227,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._tmp = None if run_dir is not None else tempfile.mkdtemp(prefix="lcd-env-")
         self._cleanup = weakref.finalize(self, shutil.rmtree, self._tmp, True) if self._tmp else None
 
-        self.observation_space, self.action_space = make_spaces(self.max_candidates)
+        self.observation_space, self.action_space = env_spaces(self.max_candidates)
 
         self._episodes = 0
         self._run: LifelongRun | None = None
@@ -352,7 +352,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             reward = 100.0 * f if terminated else 0.0
         self._last_f = f
 
-        info = scores_info(result.validation)
+        info: dict[str, Any] = scores_info(result.validation)
         info.update(
             generation=result.generation,
             round=result.round_name,
@@ -427,7 +427,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """The episode's lifelong run (knowledge base, detector, results), None before reset."""
         return self._run
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn(
                 "LCD env: render() without render_mode; make the env with render_mode='rgb_array'"

@@ -87,7 +87,7 @@ def slot_truth(run: LifelongRun | None, obs: Observation | None, slots: np.ndarr
     if run is None or obs is None:
         raise RuntimeError("LCD env: no drive is observed (call reset(), or the episode has ended)")
     truths = run.truth(obs)
-    out = np.zeros(max_candidates, dtype)
+    out: np.ndarray = np.zeros(max_candidates, dtype)
     out[: len(slots)] = [getattr(truths[i], field) for i in slots]
     return out
 

@@ -87,7 +87,7 @@ def _load_model(meta: dict[str, Any], model_file: Path) -> Any:
             raise ImportError(
                 f"{model_file}: a MaskablePPO model needs sb3-contrib ({exc}): pip install 'lcd[rl]'"
             ) from None
-        custom = {} if policy == "mlp" else {"policy_class": MaskableSetPolicy}
+        custom: dict[str, Any] = {} if policy == "mlp" else {"policy_class": MaskableSetPolicy}
         return MaskablePPO.load(model_file, device="cpu", custom_objects=custom)
     from stable_baselines3 import PPO
 

@@ -13,7 +13,7 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from agents.common.policies import SetPolicyMixin
 
 
-class MaskableSetPolicy(SetPolicyMixin, MaskableActorCriticPolicy):
+class MaskableSetPolicy(SetPolicyMixin, MaskableActorCriticPolicy):  # type: ignore[misc]  # see SetPolicy
     """MaskablePPO's actor-critic over a candidate set; the env's ``action_masks()`` masks on top."""
 
     @property

@@ -20,6 +20,8 @@ never admitted, masked or not. Torch only: no stable-baselines3 here.
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 from torch import nn
 
@@ -41,6 +43,11 @@ def mlp(sizes: list[int], out_act: bool = True, act: type[nn.Module] = nn.Tanh) 
     return nn.Sequential(*layers)
 
 
+def out_layer(net: nn.Sequential) -> nn.Linear:
+    """The last layer of an ``mlp(..., out_act=False)``: its Linear."""
+    return cast(nn.Linear, net[-1])  # no activation follows it when out_act is False
+
+
 def split_obs(features: torch.Tensor, k: int, f: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """A flat ``[candidates, valid, state]`` vector (B, K*F + K + S) -> (B, K, F), bool (B, K), (B, S)."""
     cand = features[:, : k * f].reshape(-1, k, f)
@@ -53,6 +60,10 @@ class RunningNorm(nn.Module):
 
     :meth:`update` is called by the trainer on the valid rows it sees, never by ``forward``.
     """
+
+    mean: torch.Tensor  # (n,) buffer
+    var: torch.Tensor  # (n,) buffer
+    count: torch.Tensor  # () buffer, rows seen
 
     def __init__(self, n: int, min_std: float = 0.05) -> None:
         super().__init__()
@@ -164,7 +175,7 @@ class SetNetwork(nn.Module):
 
     def output_layers(self) -> list[nn.Linear]:
         """The last layers of the admit and filter heads (initialised small, as SB3 does its action net)."""
-        return [self.admit_head[-1], self.filter_head[-1]]  # type: ignore[list-item]
+        return [out_layer(self.admit_head), out_layer(self.filter_head)]
 
 
 class CandidateScorer(nn.Module):
@@ -185,7 +196,7 @@ class CandidateScorer(nn.Module):
         self.body = mlp([n_features + n_state, hidden, hidden])
         self.admit = nn.Linear(hidden, 1)
         self.filter = mlp([hidden + n_state, hidden, 1], out_act=False)
-        for layer in (self.admit, self.filter[-1]):
+        for layer in (self.admit, out_layer(self.filter)):
             nn.init.orthogonal_(layer.weight, gain=0.01)  # start near p = 0.5 everywhere
             nn.init.zeros_(layer.bias)
 

@@ -10,7 +10,7 @@ version, whose MultiBinary distribution takes two logits per bit, is in
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import torch
@@ -24,12 +24,17 @@ from agents.common.networks import SetNetwork
 OBS_KEYS = ("candidates", "valid", "state")
 
 
+def box_shape(space: gym.spaces.Dict, key: str) -> tuple[int, ...]:
+    """The shape of ``space[key]``."""
+    return cast(gym.spaces.Box, space[key]).shape  # the LCD observation's entries are Boxes (make_spaces)
+
+
 class FlatObs(BaseFeaturesExtractor):
     """The Dict observation as one flat ``[candidates, valid, state]`` vector (no parameters)."""
 
     def __init__(self, observation_space: gym.spaces.Dict) -> None:
-        k, f = observation_space["candidates"].shape
-        super().__init__(observation_space, k * f + k + observation_space["state"].shape[0])
+        k, f = box_shape(observation_space, "candidates")
+        super().__init__(observation_space, k * f + k + box_shape(observation_space, "state")[0])
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         return torch.cat([observations[key].flatten(start_dim=1) for key in OBS_KEYS], dim=1)
@@ -50,19 +55,20 @@ class SetPolicyMixin:
     """
 
     two_way_logits = False
+    action_net: nn.Module
 
     def __init__(self, *args: Any, hidden: int = 64, attention: bool = False, **kwargs: Any) -> None:
         self.set_hidden, self.set_attention = hidden, attention
         kwargs.setdefault("features_extractor_class", FlatObs)
-        super().__init__(*args, **kwargs)  # type: ignore[call-arg]
+        super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         space = self.observation_space  # type: ignore[attr-defined]
-        k, f = space["candidates"].shape
+        k, f = box_shape(space, "candidates")
         self.mlp_extractor = SetNetwork(
             k,
             f,
-            space["state"].shape[0],
+            box_shape(space, "state")[0],
             self.set_hidden,
             self.set_attention,
             self.activation_fn,  # type: ignore[attr-defined]
@@ -86,5 +92,5 @@ class SetPolicyMixin:
         return data
 
 
-class SetPolicy(SetPolicyMixin, ActorCriticPolicy):
+class SetPolicy(SetPolicyMixin, ActorCriticPolicy):  # type: ignore[misc]  # SB3 types mlp_extractor as its MlpExtractor
     """PPO's actor-critic over a candidate set (``policy_kwargs``: ``hidden``, ``attention``)."""

@@ -13,13 +13,14 @@ everything; the env needs no simulator and steps in microseconds.
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 
 from lcd.candidates import FEATURES
-from lcd_env.encoding import N_FEATURES, STATE_NAMES, decode_action, make_spaces
+from lcd_env.encoding import N_FEATURES, STATE_NAMES, decode_action, env_spaces
 
 
 def admission_f_score(admit: np.ndarray, real: np.ndarray) -> tuple[float, float, float]:
@@ -56,10 +57,10 @@ class ToyAdmissionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise ValueError(f"unknown signal_feature {signal_feature!r}; valid: {', '.join(names)}")
         self.max_candidates, self.rounds, self.real_frac = max_candidates, rounds, real_frac
         self.signal = names.index(signal_feature)
-        self.observation_space, self.action_space = make_spaces(max_candidates)
+        self.observation_space, self.action_space = env_spaces(max_candidates)
         self._n, self._real, self._step, self._last_f = 0, np.zeros(max_candidates, bool), 0, 0.0
         self._obs: dict[str, np.ndarray] | None = None
-        self._episode_start: dict[str, Any] | None = None  # generator state at the last reset
+        self._episode_start: Mapping[str, Any] | None = None  # generator state at the last reset
 
     def _drive(self) -> None:
         rng, k = self.np_random, self.max_candidates

@@ -166,7 +166,8 @@ def _ray(specs: Sequence[Spec], env_kwargs: dict[str, Any], b: Backend) -> Itera
             ray.init(address=b.address, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=b.threads, max_retries=0)(run_episode_spec)
-        queue, pending = list(specs), {}
+        queue = list(specs)
+        pending: dict[ray.ObjectRef[dict], Spec] = {}
         while queue or pending:
             while queue and len(pending) < b.workers:  # at most `workers` episodes in flight
                 spec = queue.pop(0)
