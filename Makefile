@@ -47,7 +47,8 @@ learned-agents: $(STAMP)
 		cp runs/agents/imitation-cv/fold$$k/model.pt runs/agents/imitation-cv/fold$$k/model.json agents/models/imitation-cv/fold$$k/; \
 	done
 
-test: $(STAMP)
+# The habits CI holds the code to, before the tests: ruff's lint and format, and mypy on the packages.
+test: lint
 	$(PY) -m pytest -q
 
 test-slow: $(STAMP)
@@ -56,8 +57,13 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_sim.py
 
+LINTED := lcd lcd_env agents tests bench
+TYPED := lcd lcd_env agents
+
 lint: $(STAMP)
-	$(VENV)/bin/ruff check lcd lcd_env agents tests bench
+	$(VENV)/bin/ruff check $(LINTED)
+	$(VENV)/bin/ruff format --check $(LINTED)
+	$(PY) -m mypy $(TYPED)
 
 clean:
 	rm -rf runs .pytest_cache
