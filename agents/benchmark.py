@@ -380,9 +380,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         records = read_protocol_records(args.folder)
         summary = evaluate(records, args.variant)
-    except ValueError as exc:
+    except (OSError, ValueError) as exc:  # a runtime failure (1); argparse's usage errors are 2
         print(f"agents.benchmark: error: {exc}", file=sys.stderr)
-        return 2
+        return 1
     command = " ".join(["python -m agents.benchmark", *(sys.argv[1:] if argv is None else argv)])
     paths = write(summary, records, args.to or args.folder, command)
     print(paths[0].read_text(), end="")

@@ -97,9 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     agents = [a.strip() for a in args.agents.split(",") if a.strip()] if args.agents else None
     try:
         files = report(args.out, args.to, args.reference, args.score, agents)
-    except ValueError as exc:
+    except (OSError, ValueError) as exc:  # a runtime failure (1); argparse's usage errors are 2
         print(f"agents.evaluation.report: error: {exc}", file=sys.stderr)
-        return 2
+        return 1
     print(files["table"].read_text(), end="")
     print(f"written under {files['table'].parent}: table.md, summary.json, episodes.csv, bars.png")
     return 0

@@ -142,7 +142,7 @@ def test_the_command_writes_table_summary_and_figures(rng, tmp_path, capsys):
 
 
 def test_bad_folders_and_records_are_refused_by_name(tmp_path, capsys):
-    assert main([str(tmp_path)]) == 2
+    assert main([str(tmp_path)]) == 1
     assert "no records under" in capsys.readouterr().err
     _write(tmp_path / "a", [{"dataset": "LR-1"}])
     with pytest.raises(ValueError, match="not a protocol record"):

@@ -117,8 +117,8 @@ def test_report_remakes_the_outputs_from_records_alone(tmp_path, capsys):
      (["--score", "ap"], "has no test score 'ap' \\(it has: average_precision, f_score, precision, recall\\)")],
 )  # fmt: skip
 def test_report_names_what_is_wrong(tmp_path, capsys, argv, message):
-    assert main([str(tmp_path / "nothing")]) == 2
+    assert main([str(tmp_path / "nothing")]) == 1  # a runtime failure, not a usage error
     assert "no episode records under" in capsys.readouterr().err
     _write(tmp_path, seeds=(0,), agents=("paper",))
-    assert main([str(tmp_path), *argv]) == 2
+    assert main([str(tmp_path), *argv]) == 1
     assert re.search(message, capsys.readouterr().err)
