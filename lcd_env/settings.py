@@ -10,6 +10,7 @@ from typing import Any
 from lcd.data.folder import FolderDataset, read_folder
 from lcd.lifelong import LifelongConfig, lifelong_config
 from lcd.lifelong.config import PROTOCOL_OVERRIDES
+from lcd.presets import PRESET_NAMES, preset_fields
 from lcd.sim.config import PRESETS, WORKSPACE_KINDS, check_workspace_kind
 
 __all__ = [
@@ -41,7 +42,7 @@ BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
 LIFELONG_V1: dict[str, Any] = PROTOCOL_OVERRIDES["v1"]
 """The lifelong protocol's retraining (``protocol="v1"``, ``LCD-v1``): see the env's Version History."""
 PROTOCOLS: dict[str, dict[str, Any]] = PROTOCOL_OVERRIDES
-DEFAULT_MAX_CANDIDATES = {"tiny": 64, "quick": 256, "paper": 512}
+DEFAULT_MAX_CANDIDATES = {p: int(preset_fields(p, "env")["max_candidates"]) for p in PRESET_NAMES}
 RENDER_MODES = ("rgb_array",)
 
 

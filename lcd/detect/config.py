@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from lcd.presets import PRESET_NAMES, preset_fields
+
 __all__ = [
     "ARCHITECTURE_FIELDS",
     "PRESETS",
@@ -161,50 +163,8 @@ class DetectorConfig:
         return DetectorConfig(**kwargs)
 
 
-PRESETS: dict[str, DetectorConfig] = {
-    # the tests' preset keeps the "convs" fine level: at 100 steps it is what finds candidates
-    "tiny": DetectorConfig(),
-    "quick": DetectorConfig(
-        preset="quick",
-        height=96,
-        width=128,
-        encoder_width=32,
-        encoder_blocks=(2, 2, 2, 2),
-        corr_coarse_max_disp=4,
-        corr_coarse_stride=1,
-        corr_fine_max_disp=4,
-        corr_fine_stride=2,
-        decoder_widths=(32, 16, 8, 8, 4),  # the last unused: the 1/2 level is a read-out
-        decoder_depth=1,
-        # a 4-wide ReLU level at 1/2 died on some rooms, and cost half of each retraining step
-        decoder_fine="corr_readout",
-        lr=1e-3,
-        batch_size=16,
-        # 800 steps at this rate scored 1.7 points lower (generic) and 2.8 lower (paper policy)
-        # over 8 datasets x 3 seeds; a cosine schedule at 500 steps and twice the rate lost 10-14
-        # points on validation drives (docs/detector.md): the pairs seen matter
-        gen1_iterations=1000,
-        retrain_iterations=300,
-        cache_dtype="float32",  # 1.5 MiB per pair; float16 costs a conversion per step (3.8x vs 4.5-5x)
-    ),
-    "paper": DetectorConfig(
-        preset="paper",
-        height=480,
-        width=640,
-        encoder_width=64,
-        encoder_blocks=(2, 2, 2, 2),
-        corr_coarse_max_disp=20,
-        corr_coarse_stride=2,
-        corr_fine_max_disp=20,
-        corr_fine_stride=2,
-        decoder_widths=(512, 256, 128, 64, 64),
-        decoder_depth=2,
-        lr=1e-4,
-        batch_size=32,
-        gen1_iterations=40_000,
-        retrain_iterations=10_000,
-    ),
-}
+PRESETS: dict[str, DetectorConfig] = {p: DetectorConfig(**preset_fields(p, "detector")) for p in PRESET_NAMES}
+"""The presets' detectors (their fields: lcd/presets.py)."""
 
 
 ARCHITECTURE_FIELDS: tuple[str, ...] = (

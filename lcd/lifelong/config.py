@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from lcd.presets import preset_fields
 from lcd.sim.config import PRESETS
 
 
@@ -88,11 +89,7 @@ _LATER_DEFAULTS: dict[str, Any] = {
 }
 
 
-_PRESETS = {
-    "tiny": LifelongConfig(preset="tiny", bank_per_category=4, bank_size=32, synthetic_pairs=32),
-    "quick": LifelongConfig(preset="quick"),
-    "paper": LifelongConfig(preset="paper", bank_per_category=40, bank_size=128, synthetic_pairs=512),
-}
+_PRESETS = {p: LifelongConfig(**preset_fields(p, "lifelong")) for p in PRESETS}  # lcd/presets.py
 
 
 PROTOCOL_OVERRIDES: dict[str, dict[str, Any]] = {

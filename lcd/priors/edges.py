@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from lcd.presets import PRESET_NAMES, preset_fields
 from lcd.priors.types import ObjectPrior
 
 __all__ = [
@@ -25,7 +26,7 @@ __all__ = [
     "sobel_magnitude",
 ]
 
-EDGE_SIZES: dict[str, int] = {"tiny": 32, "quick": 64, "paper": 224}
+EDGE_SIZES: dict[str, int] = {p: int(preset_fields(p, "edges")["size"]) for p in PRESET_NAMES}
 """Side of the square edge image per preset (pixels)."""
 
 _FLAT = 1e-6  # magnitudes below this (of a 0..1 grey image) count as no edge at all

@@ -6,6 +6,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from lcd.presets import PRESET_NAMES, preset_fields
+
 __all__ = ["FILTER_PRESETS", "FilterConfig", "filter_config"]
 
 
@@ -79,16 +81,8 @@ class FilterConfig:
 
 
 FILTER_PRESETS: dict[str, FilterConfig] = {
-    "tiny": FilterConfig(
-        preset="tiny", edge_size=32, widths=(8, 16, 32, 64), blocks=(1, 1, 1, 1), epochs=4,
-        batch_size=32, lr=1e-2,
-    ),
-    "quick": FilterConfig(
-        preset="quick", edge_size=64, widths=(16, 32, 64, 128), blocks=(2, 2, 2, 2), epochs=6,
-        batch_size=32, lr=3e-3,
-    ),
-    "paper": FilterConfig(),
-}  # fmt: skip
+    p: FilterConfig(**preset_fields(p, "filter")) for p in PRESET_NAMES
+}
 """tiny: tests and CI; quick: demos and RL on CPU; paper: the paper's ResNet-18 setting."""
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-PRESETS = ("tiny", "quick", "paper")
+from lcd.presets import PRESET_NAMES, preset_fields
+
+PRESETS = PRESET_NAMES
 WORKSPACE_KINDS = ("convenience_store", "conference_room", "living_room", "corridor")
 WORKSPACE_CODES = {
     "convenience_store": "CS",
@@ -68,15 +70,7 @@ class SimConfig:
         return self.width / self.height
 
 
-_PRESETS: dict[str, SimConfig] = {
-    "paper": SimConfig(),
-    "quick": SimConfig(
-        width=128, height=96, frame_spacing=0.3, objects_per_round=10, object_max_distance=1.8
-    ),
-    "tiny": SimConfig(
-        width=64, height=48, frame_spacing=0.6, max_frames=12, objects_per_round=12, object_max_distance=1.8
-    ),
-}
+_PRESETS: dict[str, SimConfig] = {p: SimConfig(**preset_fields(p, "sim")) for p in PRESETS}  # lcd/presets.py
 
 
 def sim_config(preset: str = "quick", **overrides: Any) -> SimConfig:
