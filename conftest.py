@@ -8,7 +8,7 @@ import os
 # networks, where a second thread only adds synchronisation, and on a shared 2-core machine two
 # threads per process were measured 20x slower (docs/reliability.md, "Cost of the tests").
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-# generation 1 runs at its own thread count (lcd.generic.gen1_threads, 2 by default): one here too
+# generation 1 runs at its own thread count (lcd.detect.generic.gen1_threads, 2 by default): one here too
 os.environ.setdefault("LCD_GEN1_THREADS", "1")
 
 import pytest  # noqa: E402

@@ -233,7 +233,8 @@ def _global_flags(args: argparse.Namespace) -> int:
     if args.gen1_threads is not None:
         if args.gen1_threads < 1:
             return _usage(f"--gen1-threads must be >= 1, got {args.gen1_threads}")
-        os.environ["LCD_GEN1_THREADS"] = str(args.gen1_threads)  # read by lcd.generic, inherited by workers
+        # read by lcd.detect.generic, inherited by workers
+        os.environ["LCD_GEN1_THREADS"] = str(args.gen1_threads)
     if args.device is not None:
         from lcd.device import DEVICE_ENV, get_device
 

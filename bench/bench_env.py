@@ -33,7 +33,7 @@ import lcd.lifelong.generation as generation_mod
 import lcd.lifelong.observe as observe_mod
 import lcd.lifelong.run as run_mod
 import lcd_env  # noqa: F401  (registers the ids)
-from lcd.generic import gen1_threads
+from lcd.detect.generic import gen1_threads
 
 TIMERS: dict[str, float] = defaultdict(float)
 

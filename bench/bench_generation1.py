@@ -2,14 +2,14 @@
 
 Both recipes train on the same room (reference frames of ``Workspace(kind,
 seed)`` and the lifelong runs' generic bank, the synthesis of
-``lcd.generic.GENERIC_SYNTH``), side by side in one run:
+``lcd.detect.generic.GENERIC_SYNTH``), side by side in one run:
 
 - ``previous``: the recipe before 2026-12-17 (1,000 steps at a constant Adam
   rate 1e-3; autograd's gradient of the correlation loop; batches synthesised
   in the training thread; ``--previous-threads`` torch threads, 1 by default,
   which is how ``lcd compare`` and ``make demo`` ran it at ``--episode-threads 1``);
 - ``current``: the quick preset as it is (``lcd.detect.config``), at the
-  generation-1 thread count (``lcd.generic.gen1_threads``, 2 by default).
+  generation-1 thread count (``lcd.detect.generic.gen1_threads``, 2 by default).
 
 Default mode: each recipe's step time is measured in ``--chunks`` chunks of
 ``--chunk-steps`` steps, the chunks of the two recipes alternating (a slow
@@ -43,8 +43,8 @@ import torch.nn.functional as F
 import lcd.detect.correlation as correlation_module
 import lcd.detect.train as train_module
 from lcd.detect.config import DetectorConfig, detector_config
+from lcd.detect.generic import GENERIC_SYNTH, gen1_threads, torch_threads
 from lcd.detect.train import train_generation1
-from lcd.generic import GENERIC_SYNTH, gen1_threads, torch_threads
 from lcd.lifelong.config import lifelong_config
 from lcd.priors import generic_bank
 from lcd.sim.simulator import Workspace
@@ -105,7 +105,7 @@ def main() -> None:
         "--threads",
         type=int,
         default=None,
-        help="torch threads of the current recipe (default: lcd.generic.gen1_threads())",
+        help="torch threads of the current recipe (default: lcd.detect.generic.gen1_threads())",
     )
     ap.add_argument("--chunks", type=int, default=4, help="timed chunks per recipe, alternating")
     ap.add_argument("--chunk-steps", type=int, default=30, help="training steps per chunk")

@@ -13,7 +13,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from lcd.align import Alignment, align, warp_mask
-from lcd.baseline import BaselineConfig, classical_change_batch
+from lcd.classical import BaselineConfig, classical_change_batch
 from lcd.data.pairs import PairBatch
 from lcd.data.types import Frame, Round
 from lcd.metrics import Scores, average_precision, pooled_scores, threshold

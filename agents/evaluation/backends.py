@@ -188,7 +188,7 @@ def warm_generation1(specs: Sequence[Spec], env_kwargs: dict[str, Any], progress
     A room is a (workspace, seed): both datasets of a workspace share its
     generation 1. Run in this process before parallel workers start, so that
     two workers never train the same room at once, nor two trainings share
-    the cores (each already runs at ``lcd.generic.gen1_threads``). Needs the
+    the cores (each already runs at ``lcd.detect.generic.gen1_threads``). Needs the
     ``cache_dir`` the episodes read; returns the number of rooms.
     """
     from tqdm.auto import tqdm

@@ -23,10 +23,10 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from lcd.detect.config import detector_config
+from lcd.detect.generic import generic_detector
 from lcd.detect.train import predict
 from lcd.evaluate import align_round, classical_scores, detector_scores
 from lcd.experiments.datasets import dataset_name
-from lcd.generic import generic_detector
 from lcd.lifelong.config import lifelong_config
 from lcd.priors import generic_bank
 from lcd.sim.simulator import Workspace

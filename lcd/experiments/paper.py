@@ -5,7 +5,7 @@ selection, the workspace ``Workspace(kind, seed)`` is driven and each method
 scored by the pooled pixel F-score on the test round ``group{g}``:
 
 - ``supervised``: trained with the ground truth of round ``group{3-g}`` (lcd.experiments.supervised);
-- ``generic``: the generation-1 detector (``lcd.generic.generic_detector``, cached per (workspace, seed));
+- ``generic``: the generation-1 detector (``lcd.detect.generic.generic_detector``, cached per (workspace, seed));
 - ``proposed``: a ``LifelongRun`` with ``paper_policy`` (admit every detection, filter the bank);
 - ``proposed_no_filter``: the same with ``paper_policy_without_filter``.
 

@@ -27,9 +27,9 @@ from lcd.data.types import Dataset
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import config_hash, detector_config
 from lcd.detect.cscd import CSCDNet
+from lcd.detect.generic import GENERIC_SYNTH, generic_detector
 from lcd.evaluate import AlignedRound
 from lcd.faults import fault_point
-from lcd.generic import GENERIC_SYNTH, generic_detector
 from lcd.kb import DetectedEntry, KnowledgeBase, PriorEntry, ReferenceEntry
 from lcd.lifelong.config import LifelongConfig
 from lcd.lifelong.evaluation import RoundScorer

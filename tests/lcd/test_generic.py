@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-import lcd.generic
+import lcd.detect.generic
 from lcd.detect.config import detector_config
+from lcd.detect.generic import GENERIC_SYNTH, gen1_threads, generation1_key, generic_detector
 from lcd.experiments.datasets import ALL_DATASETS, parse_datasets
-from lcd.generic import GENERIC_SYNTH, gen1_threads, generation1_key, generic_detector
 from lcd.priors.types import ObjectPrior
 
 CFG = dataclasses.replace(detector_config("tiny"), gen1_iterations=2, batch_size=2)
@@ -85,13 +85,13 @@ def test_bad_gen1_threads_named(monkeypatch, raw):
 
 def test_training_runs_at_the_generation1_threads_and_restores_the_callers(tmp_path, monkeypatch):
     seen = []
-    real = lcd.generic.train_generation1
+    real = lcd.detect.generic.train_generation1
 
     def spy(*args, **kwargs):
         seen.append(torch.get_num_threads())
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(lcd.generic, "train_generation1", spy)
+    monkeypatch.setattr(lcd.detect.generic, "train_generation1", spy)
     monkeypatch.setenv("LCD_GEN1_THREADS", "2")  # the default outside the tests
     before = torch.get_num_threads()
     torch.set_num_threads(1)

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from lcd.detect.config import detector_config
-from lcd.generic import GENERIC_SYNTH, explain_miss, generation1_parts, generic_detector
+from lcd.detect.generic import GENERIC_SYNTH, explain_miss, generation1_parts, generic_detector
 from lcd.priors.types import ObjectPrior
 
 CFG = dataclasses.replace(detector_config("tiny"), gen1_iterations=2, batch_size=2)

@@ -9,8 +9,8 @@ import torch
 
 from lcd.detect.checkpoint import load_checkpoint
 from lcd.detect.config import detector_config
+from lcd.detect.generic import GENERIC_SYNTH
 from lcd.detect.train import build_detector, retrain_decoder
-from lcd.generic import GENERIC_SYNTH
 from lcd.kb import DetectedEntry, RejectedEntry, verify
 from lcd.lifelong import Admission, LifelongRun, lifelong_config
 from lcd.lifelong.training import balanced_set, pseudo_pairs

@@ -2,8 +2,8 @@ import json
 
 import pytest
 
+import lcd.detect.generic as generic
 import lcd.experiments.supervised as supervised
-import lcd.generic as generic
 import lcd.lifelong.run as lifelong_run
 from lcd.experiments.datasets import parse_datasets
 from lcd.experiments.paper import METHODS, parse_methods, parse_seeds, run_paper

@@ -171,7 +171,7 @@ def test_share_zero_is_the_clean_bank_byte_for_byte() -> None:
 
 def test_generic_bank_with_defects_is_cached_read_only_and_keyed_apart() -> None:
     from lcd.detect.config import detector_config
-    from lcd.generic import GENERIC_SYNTH, generation1_key
+    from lcd.detect.generic import GENERIC_SYNTH, generation1_key
 
     cfg = BankDefects(share=0.5)
     bank = generic_bank(1, 0, size=48, defects=cfg)

@@ -1,11 +1,11 @@
-"""Tests of the classical difference baseline (lcd.baseline)."""
+"""Tests of the classical difference baseline (lcd.classical)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lcd.baseline import (
+from lcd.classical import (
     BaselineConfig,
     classical_change,
     classical_change_batch,
