@@ -59,8 +59,9 @@ def start_clock() -> None:
 def _elapsed() -> dict[str, float]:
     if not _CLOCK:
         return {}
-    return {"wall_seconds": round(time.perf_counter() - _CLOCK[0], 1),
-            "cpu_seconds": round(time.process_time() - _CLOCK[1], 1)}  # fmt: skip
+    # to the millisecond: a toy run's CPU time rounds to 0.0 at a tenth of a second
+    return {"wall_seconds": round(time.perf_counter() - _CLOCK[0], 3),
+            "cpu_seconds": round(time.process_time() - _CLOCK[1], 3)}  # fmt: skip
 
 
 def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
