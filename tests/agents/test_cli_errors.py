@@ -109,3 +109,14 @@ def test_version_prints_the_distributions_version(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"lcd {version('lcd')}"
+
+
+def test_python_m_lcd_is_the_lcd_command():
+    from importlib.metadata import version
+
+    out = subprocess.run(
+        [sys.executable, "-m", "lcd", "--version"], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0 and out.stdout.strip() == f"lcd {version('lcd')}", out.stderr
+    bad = subprocess.run([sys.executable, "-m", "lcd", "nosuch"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "usage: lcd " in bad.stderr, bad.stderr
