@@ -152,3 +152,12 @@ def test_bad_folders_and_records_are_refused_by_name(tmp_path, capsys):
         evaluate(read_protocol_records(tmp_path / "b"))
     with pytest.raises(ValueError, match="no records of the paper's policy under variant 'v9'"):
         evaluate([_record("LR-1", 1, "paper", 0.3)], variant="v9")
+
+
+def test_a_cluster_on_two_generation_1_detectors_is_refused(tmp_path):
+    other = {**_record("LR-2", 1, "anti-oracle", 0.2), "gen1_sha256": "trained-on-another-cpu"}
+    _write(tmp_path / "c", [_record("LR-1", 1, "paper", 0.3), other, _record("CS-1", 1, "paper", 0.3)])
+    with pytest.raises(ValueError, match=r"room LR seed 1: 0000.json and 0001.json start from different"):
+        read_protocol_records(tmp_path / "c")
+    _write(tmp_path / "d", [_record("LR-1", 1, "paper", 0.3), _record("LR-2", 1, "anti-oracle", 0.2)])
+    assert len(read_protocol_records(tmp_path / "d")) == 2  # one room's two datasets share generation 1
