@@ -1,10 +1,10 @@
 """The embedded generic object bank: the nine categories, rendered by the project itself.
 
 So that everything runs on a fresh machine without downloading COCO, each
-generic prior is a procedural object (:mod:`lcd.priors.objects`) rendered in
-a pybullet studio (:mod:`lcd.priors.studio`): random shape, colours, textures and
-viewpoint, bright frontal light, neutral background, exact mask from the
-segmentation buffer. Like COCO for the paper, this look is out of the
+generic prior is a procedural object (:mod:`lcd.priors.objects`, built of
+:mod:`lcd.shapes`) rendered in a pybullet studio (:mod:`lcd.priors.studio`):
+random shape, colours, textures and viewpoint, bright frontal light, neutral
+background, exact mask from the segmentation buffer. Like COCO for the paper, this look is out of the
 workspaces' domain on purpose.
 
 ``build_generic_bank`` is deterministic: the same generator state gives

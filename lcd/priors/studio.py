@@ -1,6 +1,7 @@
 """A pybullet studio: renders one procedural object under bright frontal light.
 
-Its own ``p.DIRECT`` client (every call passes ``physicsClientId``), the CPU
+Its own ``p.DIRECT`` client (every call passes ``physicsClientId``; the parts
+become bodies through :mod:`lcd.shapes.bodies`, as the simulator's do), the CPU
 tiny renderer, no shadows, a neutral grey background: a deliberately clean,
 out-of-domain look, as COCO is out of domain for the indoor workspaces. The
 segmentation buffer gives the exact mask; rendering at ``supersample`` times
@@ -10,15 +11,13 @@ at least half of its sub-pixels are).
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
-from lcd.priors.parts import Part, bounding_sphere
+from lcd.shapes.parts import Assembly, Part, bounding_sphere
 
 __all__ = ["StudioConfig", "StudioRenderer"]
 
@@ -57,21 +56,19 @@ class StudioConfig:
             raise ValueError(f"elevation must lie in [0, 90) degrees, got {self.elevation}")
 
 
-def _bullet():
-    import pybullet
-
-    return pybullet
-
-
 class StudioRenderer:
-    """Renders objects made of :class:`Part` s; use as a context manager or call :meth:`close`."""
+    """Renders objects (an :class:`~lcd.shapes.parts.Assembly`); use as a context manager or call :meth:`close`."""
 
     def __init__(self, config: StudioConfig | None = None) -> None:
+        import pybullet  # here, with lcd.shapes.bodies, not at the top: importing lcd.priors loads no pybullet
+
+        from lcd.shapes import bodies
+
         self.config = config or StudioConfig()
-        self._p = _bullet()
-        self._client = self._p.connect(self._p.DIRECT)
-        self._tmp = tempfile.TemporaryDirectory(prefix="lcd-studio-")
-        self._textures = 0
+        self._p = pybullet
+        self._bodies = bodies
+        self._client: int | None = self._p.connect(self._p.DIRECT)
+        self._textures = bodies.Textures(self._client, prefix="lcd-studio-")
 
     def __enter__(self) -> StudioRenderer:
         return self
@@ -84,40 +81,9 @@ class StudioRenderer:
         if self._client is not None:
             self._p.disconnect(physicsClientId=self._client)
             self._client = None
-            self._tmp.cleanup()
+            self._textures.close()
 
-    def _texture(self, image: np.ndarray) -> int:
-        path = Path(self._tmp.name) / f"t{self._textures}.png"
-        self._textures += 1
-        cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
-        return self._p.loadTexture(str(path), physicsClientId=self._client)
-
-    def _add(self, part: Part) -> None:
-        p, cid = self._p, self._client
-        common: dict[str, Any] = {"rgbaColor": list(part.rgba), "physicsClientId": cid}
-        if part.kind == "sphere":
-            shape = p.createVisualShape(p.GEOM_SPHERE, radius=part.radius, **common)
-        elif part.kind == "box":
-            shape = p.createVisualShape(p.GEOM_BOX, halfExtents=list(part.half_extents), **common)
-        elif part.kind in ("cylinder", "capsule"):
-            kind = p.GEOM_CYLINDER if part.kind == "cylinder" else p.GEOM_CAPSULE
-            shape = p.createVisualShape(kind, radius=part.radius, length=part.length, **common)
-        else:
-            m = part.mesh
-            assert m is not None
-            shape = p.createVisualShape(
-                p.GEOM_MESH, vertices=m.vertices.tolist(), indices=m.indices.tolist(),
-                normals=m.normals.tolist(), uvs=m.uvs.tolist(), **common,
-            )  # fmt: skip
-        body = p.createMultiBody(
-            baseVisualShapeIndex=shape, basePosition=list(part.position),
-            baseOrientation=list(part.orientation), physicsClientId=cid,
-        )  # fmt: skip
-        if part.texture is not None:
-            p.changeVisualShape(body, -1, textureUniqueId=self._texture(part.texture),
-                                rgbaColor=list(part.rgba), physicsClientId=cid)  # fmt: skip
-
-    def _camera(self, parts: list[Part], rng: np.random.Generator) -> dict[str, Any]:
+    def _camera(self, parts: tuple[Part, ...], rng: np.random.Generator) -> dict[str, Any]:
         cfg = self.config
         centre, radius = bounding_sphere(parts)
         azimuth = rng.uniform(0.0, 2 * np.pi)
@@ -143,12 +109,12 @@ class StudioRenderer:
         }  # fmt: skip
 
     def render(
-        self, parts: list[Part], rng: np.random.Generator
+        self, obj: Assembly, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-        """Render ``parts`` from a random viewpoint.
+        """Render ``obj`` from a random viewpoint.
 
         Args:
-            parts: the object, in its own frame.
+            obj: the object's parts, in its own frame, and their textures.
             rng: draws the viewpoint, roll, framing and light jitter.
 
         Returns:
@@ -162,9 +128,12 @@ class StudioRenderer:
             raise RuntimeError("StudioRenderer is closed")
         p, cid, cfg = self._p, self._client, self.config
         p.resetSimulation(physicsClientId=cid)
-        for part in parts:
-            self._add(part)
-        cam = self._camera(parts, rng)
+        self._textures.forget()
+        for name, image in obj.textures.items():
+            self._textures.add(name, image)
+        for part in obj.parts:
+            self._bodies.add_body(cid, part, self._textures)
+        cam = self._camera(obj.parts, rng)
         side = cfg.size * cfg.supersample
         view = p.computeViewMatrix(cam["eye"].tolist(), cam["target"].tolist(), cam["up"].tolist())
         proj = p.computeProjectionMatrixFOV(cfg.fov, 1.0, cam["near"], cam["far"])

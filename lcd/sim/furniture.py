@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from lcd.sim.layout import Layout, Part, Surface
-from lcd.sim.meshes import yaw_quaternion
+from lcd.shapes.parts import Part, yaw_quaternion
+from lcd.sim.layout import Layout, Surface
 
 RGBA = tuple[float, float, float, float]
 WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)

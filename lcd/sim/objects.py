@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lcd.sim.layout import Part
-from lcd.sim.meshes import atlas_mesh, repeat_box, yaw_quaternion
+from lcd.shapes.meshes import atlas_mesh, repeat_box
+from lcd.shapes.parts import Part, yaw_quaternion
 
 GROUPS: dict[int, tuple[str, ...]] = {
     1: ("smartphone", "cable", "notepad", "pen"),

@@ -1,77 +1,23 @@
-"""A pybullet world for one layout: builds it, holds the round's objects, renders frames."""
+"""A pybullet world for one layout: builds it (through ``lcd.shapes.bodies``), holds the round's objects, renders frames."""
 
 from __future__ import annotations
 
-import os
-import tempfile
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 import pybullet as pb
-import pybullet_data
 
 from lcd.seeding import child_rng
+from lcd.shapes.bodies import Textures, add_body, visual_shape
+from lcd.shapes.parts import Part
+from lcd.shapes.textures import make_texture
 from lcd.sim.camera import projection_matrix, view_matrix
 from lcd.sim.config import SimConfig
-from lcd.sim.layout import Layout, Part
-from lcd.sim.meshes import box_mesh, is_permanent, prism_mesh
-from lcd.sim.textures import make_texture
+from lcd.sim.layout import Layout
 
 TEXTURE_SIZE = 128  # pixels, every generated texture
-
-
-class _MeshLists:
-    """The list objects every mesh reaches pybullet in, reused call after call.
-
-    pybullet 3.2.7's ``createVisualShape`` takes references to the vertex,
-    index, normal and uv lists it is given, and to each inner ``[x, y, z]``,
-    and never gives them back, so fresh lists per call are never freed
-    (about 0.1 MiB per drive; docs/reliability.md). Here each call copies its
-    numbers into lists kept for the process (a fixed set: one outer list per
-    argument and length, inner rows shared between lengths; the meshes'
-    permanent templates go as they are), so what pybullet holds stops growing; it reads the numbers during the call only, so the
-    shapes are the same. A lock keeps two threads' calls apart.
-    """
-
-    def __init__(self) -> None:
-        self._rows: dict[str, list[list[float]]] = {"vertices": [], "normals": [], "uvs": []}
-        self._outer: dict[tuple[str, int], list] = {}
-        self.lock = threading.Lock()
-
-    def rows(self, name: str, values: list[list[float]]) -> list[list[float]]:
-        """``values`` (rows of numbers) in the kept lists of argument ``name``.
-
-        A permanent template list (``lcd.sim.meshes.is_permanent``) lives as
-        long as the process anyway: it goes to pybullet as it is.
-        """
-        if is_permanent(values):
-            return values
-        outer = self._outer.get((name, len(values)))
-        if outer is None:
-            pool = self._rows[name]
-            pool.extend([] for _ in range(len(values) - len(pool)))
-            outer = self._outer[(name, len(values))] = pool[: len(values)]
-        for row, v in zip(outer, values):
-            row[:] = v
-        return outer
-
-    def flat(self, name: str, values: list[int]) -> list[int]:
-        """``values`` (a flat list) in the kept list of argument ``name`` and this length (permanent: itself)."""
-        if is_permanent(values):
-            return values
-        outer = self._outer.get((name, len(values)))
-        if outer is None:
-            outer = self._outer[(name, len(values))] = list(values)
-        else:
-            outer[:] = values
-        return outer
-
-
-_MESH_LISTS = _MeshLists()
-_SHM = "/dev/shm"
 
 
 @dataclass(frozen=True)
@@ -97,98 +43,21 @@ class World:
         self.cfg = cfg
         self.layout = layout
         self._client = pb.connect(pb.DIRECT)
-        # textures go to pybullet as files: in memory (tmpfs) where the system has it
-        self._tmp_in_memory = os.path.isdir(_SHM) and os.access(_SHM, os.W_OK)
-        self._tmp = tempfile.TemporaryDirectory(prefix="lcd_tex_", dir=_SHM if self._tmp_in_memory else None)
-        self._textures: dict[str, int] = {}  # name -> pybullet texture id
+        self._textures = Textures(self._client)  # name -> pybullet texture
         self._objects_body = -1  # the round's small objects: one body, a link per part
         self._link_instances = np.zeros(1, np.int32)
         self._projection = projection_matrix(cfg)
         for name, (kind, seed) in sorted(layout.textures.items()):
-            self._textures[name] = self._load_texture(
-                name, make_texture(kind, child_rng(seed, "texture", name), TEXTURE_SIZE)
-            )
-        self._static_bodies = [self._add_part(part) for part in layout.parts]
+            self._textures.add(name, make_texture(kind, child_rng(seed, "texture", name), TEXTURE_SIZE))
+        self._static_bodies = [add_body(self._client, part, self._textures) for part in layout.parts]
         self._static_links = any(
             pb.getNumJoints(b, physicsClientId=self._client) for b in self._static_bodies
         )
 
     # -- building -------------------------------------------------------------------
-    def _load_texture(self, name: str, rgb: np.ndarray) -> int:
-        # BMP: pybullet's loader reads it as it reads PNG, and writing it costs half (no compression).
-        # Every texture gets its own file name: pybullet caches what it loaded by file name.
-        path = os.path.join(self._tmp.name, f"{len(self._textures):03d}.bmp")
-        if not cv2.imwrite(path, cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)):
-            raise OSError(f"could not write texture {name!r} to {path}")
-        texture = pb.loadTexture(path, physicsClientId=self._client)
-        if self._tmp_in_memory:
-            os.unlink(path)  # pybullet holds the pixels now
-        return texture
-
     def add_texture(self, name: str, rgb: np.ndarray) -> None:
         """Register an extra texture (e.g. an object's print) under ``name``, unless one has that name."""
-        if name not in self._textures:
-            self._textures[name] = self._load_texture(name, rgb)
-
-    def _add_part(self, part: Part) -> int:
-        """One static body for ``part``."""
-        c = self._client
-        if part.shape == "urdf":
-            if part.urdf is None:
-                raise ValueError(f"part {part.name!r}: shape 'urdf' needs a urdf file")
-            path = os.path.join(pybullet_data.getDataPath(), part.urdf)
-            return pb.loadURDF(
-                path,
-                part.position,
-                part.orientation,
-                useFixedBase=True,
-                globalScaling=part.size[0],
-                physicsClientId=c,
-            )
-        body = pb.createMultiBody(
-            0, -1, self._visual_shape(part), part.position, part.orientation, physicsClientId=c
-        )
-        if part.texture is not None:
-            pb.changeVisualShape(body, -1, textureUniqueId=self._texture_id(part), physicsClientId=c)
-        return body
-
-    def _texture_id(self, part: Part) -> int:
-        if part.texture not in self._textures:
-            raise ValueError(f"part {part.name!r}: texture {part.texture!r} is not registered")
-        return self._textures[part.texture]
-
-    def _visual_shape(self, part: Part) -> int:
-        c = self._client
-        if part.shape in ("box", "prism", "mesh"):
-            if part.shape == "box":
-                verts, idx, normals, uvs = box_mesh(part.size, part.tile)  # type: ignore[arg-type]
-            elif part.shape == "prism":
-                verts, idx, normals, uvs = prism_mesh(part.size[0], part.size[1])
-            elif part.mesh is not None:
-                verts, idx, normals, uvs = part.mesh
-            else:
-                raise ValueError(f"part {part.name!r}: shape 'mesh' needs a mesh")
-            kept = _MESH_LISTS
-            with kept.lock:
-                return pb.createVisualShape(
-                    pb.GEOM_MESH,
-                    vertices=kept.rows("vertices", verts),
-                    indices=kept.flat("indices", idx),
-                    normals=kept.rows("normals", normals),
-                    uvs=kept.rows("uvs", uvs),
-                    rgbaColor=part.rgba,
-                    physicsClientId=c,
-                )
-        if part.shape in ("cylinder", "capsule"):
-            geom = pb.GEOM_CYLINDER if part.shape == "cylinder" else pb.GEOM_CAPSULE
-            return pb.createVisualShape(
-                geom, radius=part.size[0], length=part.size[1], rgbaColor=part.rgba, physicsClientId=c
-            )
-        if part.shape == "sphere":
-            return pb.createVisualShape(
-                pb.GEOM_SPHERE, radius=part.size[0], rgbaColor=part.rgba, physicsClientId=c
-            )
-        raise ValueError(f"part {part.name!r}: unknown shape {part.shape!r}")
+        self._textures.add(name, rgb)
 
     def set_objects(self, objects: list[list[Part]]) -> None:
         """Replace the round's small objects; ``objects[k]`` gets instance id ``k + 1``.
@@ -217,7 +86,7 @@ class World:
             (0.0, 0.0, 0.0, 1.0),
             linkMasses=[0.0] * n,
             linkCollisionShapeIndices=[-1] * n,
-            linkVisualShapeIndices=[self._visual_shape(part) for _, part in parts],
+            linkVisualShapeIndices=[visual_shape(c, part) for _, part in parts],
             linkPositions=[part.position for _, part in parts],
             linkOrientations=[part.orientation for _, part in parts],
             linkInertialFramePositions=[(0.0, 0.0, 0.0)] * n,
@@ -231,7 +100,7 @@ class World:
             self._link_instances[link + 1] = inst
             if part.texture is not None:
                 pb.changeVisualShape(
-                    self._objects_body, link, textureUniqueId=self._texture_id(part), physicsClientId=c
+                    self._objects_body, link, textureUniqueId=self._textures.id_of(part), physicsClientId=c
                 )
 
     # -- rendering ------------------------------------------------------------------
@@ -318,7 +187,7 @@ class World:
         if self._client >= 0:
             pb.disconnect(physicsClientId=self._client)
             self._client = -1
-        self._tmp.cleanup()
+        self._textures.close()
 
     def __enter__(self) -> World:
         return self

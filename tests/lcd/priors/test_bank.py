@@ -8,9 +8,7 @@ import pytest
 
 from lcd.priors.bank import build_generic_bank, contact_sheet, generic_bank
 from lcd.priors.categories import GENERIC_CATEGORIES
-from lcd.priors.meshes import ellipsoid, tube
 from lcd.priors.objects import build_object
-from lcd.priors.textures import BALL_STYLES, ball_texture
 
 SIZE = 48  # small renders keep the tests fast
 
@@ -62,8 +60,10 @@ def test_contact_sheet_shape(bank):
 def test_builders_are_deterministic(category):
     a = build_object(category, np.random.default_rng(1))
     b = build_object(category, np.random.default_rng(1))
-    assert len(a) == len(b) >= 1
-    assert [p.position for p in a] == [p.position for p in b]
+    assert len(a.parts) == len(b.parts) >= 1
+    assert [p.position for p in a.parts] == [p.position for p in b.parts]
+    assert a.textures.keys() == b.textures.keys() == {p.texture for p in a.parts} - {None}
+    assert all(np.array_equal(a.textures[k], b.textures[k]) for k in a.textures)
 
 
 def test_bad_arguments():
@@ -75,15 +75,3 @@ def test_bad_arguments():
         build_generic_bank(1, 0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="valid ones"):
         build_object("phone", np.random.default_rng(0))
-
-
-def test_meshes_and_textures():
-    m = ellipsoid((0.1, 0.2, 0.3), 8, 12)
-    assert np.abs(m.vertices).max(0) == pytest.approx([0.1, 0.2, 0.3], rel=0.05)
-    assert np.allclose(np.linalg.norm(m.normals, axis=1), 1.0)
-    assert m.indices.max() < len(m.vertices) and len(m.indices) % 3 == 0
-    t = tube(np.array([[0, 0, 0], [0, 0, 1.0], [0, 1.0, 2.0]]), np.array([0.1, 0.2, 0.1]))
-    assert t.indices.max() < len(t.vertices)
-    for style in BALL_STYLES:
-        tex = ball_texture(style, np.random.default_rng(0))
-        assert tex.dtype == np.uint8 and tex.ndim == 3 and tex.std() > 10  # a visible pattern

@@ -11,19 +11,11 @@ import numpy as np
 import pytest
 
 from lcd.seeding import child_rng
+from lcd.shapes.parts import Part
 from lcd.sim.camera import _CV_TO_GL, camera_pose, camera_poses, linear_depth, view_matrices, view_matrix
 from lcd.sim.config import sim_config
-from lcd.sim.layout import Layout, Part
+from lcd.sim.layout import Layout
 from lcd.sim.lighting import _QUANTILES, Sensor, random_bytes
-from lcd.sim.meshes import (
-    atlas_mesh,
-    box_mesh,
-    merge_meshes,
-    prism_mesh,
-    repeat_box,
-    repeat_mesh,
-    with_uv_rect,
-)
 from lcd.sim.placement import Visibility, _Draws, _Path
 from lcd.sim.route import waypoints
 from lcd.sim.simulator import Workspace
@@ -34,10 +26,6 @@ def _same(a, b) -> bool:
     """Equal as float64 bits (so -0.0 differs from 0.0), shapes included."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     return a.shape == b.shape and a.tobytes() == b.tobytes()
-
-
-def _same_mesh(m1, m2) -> bool:
-    return all(_same(x, y) for x, y in zip(m1, m2))
 
 
 def _same_future(g1: np.random.Generator, g2: np.random.Generator) -> bool:
@@ -75,36 +63,6 @@ def test_view_matrices_are_the_plain_view_matrix():
     ]
     assert _same(view_matrices(poses), [_view_matrix_reference(p) for p in poses])
     assert _same(view_matrix(poses[0]), _view_matrix_reference(poses[0]))
-
-
-def test_repeat_box_is_repeat_mesh_of_a_box():
-    rng = np.random.default_rng(2)
-    for k in (12, 17, 19):
-        half = (float(rng.uniform(0.01, 0.04)), 0.0025, 0.0025)
-        offsets = np.column_stack([rng.uniform(-0.3, 0.3, (k, 2)), np.zeros(k)])
-        yaws = rng.normal(0.0, 2.0, k)
-        assert _same_mesh(repeat_box(half, offsets, yaws), repeat_mesh(box_mesh(half, None), offsets, yaws))
-
-
-def test_atlas_mesh_is_merge_meshes_of_uv_rect_parts():
-    rng = np.random.default_rng(3)
-    for _ in range(10):
-        half = tuple(float(v) for v in rng.uniform(0.001, 0.1, 3))
-        length, radius = float(rng.uniform(0.1, 0.2)), float(rng.uniform(0.003, 0.006))
-        offset = (0.0, 0.0, float(rng.uniform(0.0, 0.01)))
-        boxes = [
-            ("box", half, (0.0, 0.0, 0.0), (0.05, 0.05, 0.45, 0.95)),
-            ("box", half, offset, (0.5, 0, 1, 1)),
-        ]
-        plain = merge_meshes(
-            [(with_uv_rect(box_mesh(h, None), *r), o, 0.0) for _, h, o, r in boxes]  # type: ignore[arg-type]
-        )
-        assert _same_mesh(atlas_mesh(boxes), plain)
-        prisms = [("prism", (length, radius, radius), (-length * 0.1, 0.0, 0.0), (0.2, 0.4, 0.3, 0.6))]
-        plain = merge_meshes(
-            [(with_uv_rect(prism_mesh(radius, length), 0.2, 0.4, 0.3, 0.6), prisms[0][2], 0.0)]
-        )
-        assert _same_mesh(atlas_mesh(prisms), plain)
 
 
 @pytest.mark.parametrize("n", [8, 12, 7, 9216])
@@ -234,26 +192,3 @@ def test_instance_ids_ignore_the_links_of_static_bodies():
     assert set(np.unique(inst)) == {0, 1, 2}
     assert not inst[robot_links].any()
     assert math.isclose(float((inst > 0).mean()), float(((seg & 0xFFFFFF) == world._objects_body).mean()))
-
-
-def test_permanent_mesh_templates_go_to_pybullet_as_they_are():
-    """Shared template lists (normals, uvs, indices) are handed over as they are; fresh lists are copied."""
-    from lcd.sim.meshes import atlas_mesh, box_mesh, is_permanent, prism_mesh
-    from lcd.sim.world import _MeshLists
-
-    verts, idx, normals, uvs = box_mesh((0.1, 0.2, 0.3), None)
-    assert is_permanent(idx) and is_permanent(normals) and is_permanent(uvs)
-    assert not is_permanent(verts)
-    assert not is_permanent(box_mesh((0.1, 0.2, 0.3), 1.0)[3])  # tiled uvs depend on the size
-    assert not is_permanent(list(normals))  # equal values, another list
-    for mesh in (
-        prism_mesh(0.01, 0.1),
-        atlas_mesh([("box", (0.1, 0.1, 0.1), (0.0, 0.0, 0.0), (0, 0, 1, 1))]),
-    ):
-        assert not is_permanent(mesh[0]) and all(is_permanent(a) for a in mesh[1:])
-    kept = _MeshLists()
-    assert kept.rows("normals", normals) is normals
-    assert kept.flat("indices", idx) is idx
-    copied = kept.rows("vertices", verts)
-    assert copied is not verts and copied == verts
-    assert kept.rows("vertices", verts) is copied  # the same kept list again

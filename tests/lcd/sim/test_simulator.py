@@ -92,8 +92,9 @@ def test_masks_are_exact_objects_change_only_masked_pixels():
 
 def test_occluded_object_is_not_change():
     cfg = sim_config("quick")
+    from lcd.shapes.parts import Part
     from lcd.sim.camera import camera_pose
-    from lcd.sim.layout import Layout, Part
+    from lcd.sim.layout import Layout
     from lcd.sim.world import Lighting
 
     wall = Part("box", (0.05, 1.0, 0.5), (1.5, 0.0, 0.5))

@@ -1,4 +1,10 @@
-"""Triangle meshes with tiled texture coordinates, for pybullet visual shapes."""
+"""Triangle meshes for pybullet visual shapes: the one ``Mesh`` type and every builder.
+
+Flat-shaded boxes and prisms with tiled texture coordinates (the simulator's
+furniture and small objects), merged, repeated and atlas meshes of them, and
+smooth-shaded ellipsoids and tubes along curves (the generic bank's fruit,
+balls and handles). Pure numpy; units are metres.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +12,42 @@ import functools
 import math
 import operator
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-Mesh = tuple[list[list[float]], list[int], list[list[float]], list[list[float]]]
-"""(vertices, indices, normals, uvs) as pybullet's createVisualShape(GEOM_MESH) takes them."""
+__all__ = [
+    "AtlasPart",
+    "Mesh",
+    "atlas_mesh",
+    "box_mesh",
+    "ellipsoid",
+    "is_permanent",
+    "merge_meshes",
+    "prism_mesh",
+    "repeat_box",
+    "repeat_mesh",
+    "tube",
+    "with_uv_rect",
+]
+
+
+class Mesh(NamedTuple):
+    """A triangle mesh as pybullet's ``createVisualShape(GEOM_MESH)`` takes it (metres).
+
+    A mesh may share lists with other meshes (the permanent templates of
+    :func:`is_permanent`): never modify one in place.
+    """
+
+    vertices: list[list[float]]
+    """(x, y, z) positions."""
+    indices: list[int]
+    """Three vertex indices per triangle, counter-clockwise seen from outside."""
+    normals: list[list[float]]
+    """A unit normal per vertex."""
+    uvs: list[list[float]]
+    """Texture coordinates (u, v) per vertex."""
+
 
 _PERMANENT: dict[int, object] = {}
 
@@ -24,7 +61,7 @@ def _permanent(obj: list) -> list:
 def is_permanent(obj: object) -> bool:
     """Whether ``obj`` is one of this module's permanent template lists (shared, never modified).
 
-    ``lcd.sim.world`` hands these to pybullet as they are: pybullet keeps a
+    ``lcd.shapes.bodies`` hands these to pybullet as they are: pybullet keeps a
     reference to every list it is given, which costs nothing for a list that
     lives as long as the process anyway.
     """
@@ -76,8 +113,8 @@ def box_mesh(half: tuple[float, float, float], tile: float | None) -> Mesh:
     h = np.asarray(half, dtype=np.float64)
     verts = _BOX_SIGNS * h
     if tile is None:
-        return verts.tolist(), _BOX_IDX, _BOX_NORMALS_LIST, _BOX_UV_LIST  # shared: do not modify
-    return verts.tolist(), _BOX_IDX, _BOX_NORMALS_LIST, (_BOX_UV * (2.0 * h[_BOX_AXES] / tile)).tolist()
+        return Mesh(verts.tolist(), _BOX_IDX, _BOX_NORMALS_LIST, _BOX_UV_LIST)  # shared: do not modify
+    return Mesh(verts.tolist(), _BOX_IDX, _BOX_NORMALS_LIST, (_BOX_UV * (2.0 * h[_BOX_AXES] / tile)).tolist())
 
 
 def merge_meshes(meshes: list[tuple[Mesh, tuple[float, float, float], float]]) -> Mesh:
@@ -91,7 +128,7 @@ def merge_meshes(meshes: list[tuple[Mesh, tuple[float, float, float], float]]) -
         uvs.append(np.asarray(muv))
         idx.append(np.asarray(mi) + base)
         base += len(mv)
-    return (
+    return Mesh(
         np.concatenate(verts).tolist(),
         np.concatenate(idx).tolist(),
         np.concatenate(normals).tolist(),
@@ -129,7 +166,7 @@ def atlas_mesh(parts: Sequence[AtlasPart]) -> Mesh:
         (_UNIT_VERTICES[shape]() * np.asarray(scale, dtype=np.float64)) @ _UNTURNED_T + np.asarray(offset)
         for shape, scale, offset, _ in parts
     ]
-    return np.concatenate(verts).tolist(), idx, normals, uvs
+    return Mesh(np.concatenate(verts).tolist(), idx, normals, uvs)
 
 
 @functools.cache
@@ -141,11 +178,6 @@ def _atlas_template(
         [(with_uv_rect(unit[shape], *rect), (0.0, 0.0, 0.0), 0.0) for shape, rect in arrangement]
     )
     return _permanent(idx), _permanent(normals), _permanent(uvs)
-
-
-def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of a rotation by ``yaw`` radians about z."""
-    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
 def _unit_prism(sides: int) -> Mesh:
@@ -179,7 +211,7 @@ def _unit_prism(sides: int) -> Mesh:
         for i in range(sides):
             a, b = centre + 1 + i, centre + 1 + (i + 1) % sides
             idx += [centre, a, b] if sx > 0 else [centre, b, a]
-    return verts, idx, normals, uvs
+    return Mesh(verts, idx, normals, uvs)
 
 
 _PRISMS: dict[int, tuple[np.ndarray, list[int], list[list[float]], list[list[float]]]] = {}
@@ -192,7 +224,7 @@ def prism_mesh(radius: float, length: float, sides: int = 6) -> Mesh:
     mesh this size, and at the simulator's resolutions a hexagon reads as round.
     """
     verts, idx, normals, uvs = _prism_template(sides)
-    return (verts * np.array([length, radius, radius])).tolist(), idx, normals, uvs
+    return Mesh((verts * np.array([length, radius, radius])).tolist(), idx, normals, uvs)
 
 
 def _prism_template(sides: int) -> tuple[np.ndarray, list[int], list[list[float]], list[list[float]]]:
@@ -217,7 +249,7 @@ def repeat_mesh(mesh: Mesh, offsets: np.ndarray, yaws: np.ndarray) -> Mesh:
     v, i, n, uv = (np.asarray(a) for a in mesh)
     verts, normals = _repeat(v, n, offsets, yaws)
     idx = i[None, :] + len(v) * np.arange(len(yaws))[:, None]
-    return verts, idx.reshape(-1).tolist(), normals, np.tile(uv, (len(yaws), 1)).tolist()
+    return Mesh(verts, idx.reshape(-1).tolist(), normals, np.tile(uv, (len(yaws), 1)).tolist())
 
 
 def repeat_box(half: tuple[float, float, float], offsets: np.ndarray, yaws: np.ndarray) -> Mesh:
@@ -232,7 +264,7 @@ def repeat_box(half: tuple[float, float, float], offsets: np.ndarray, yaws: np.n
     corners = np.einsum("kij,vj->kvi", rot, _BOX_CORNERS * h) + np.asarray(offsets)[:, None, :]
     faces = np.einsum("kij,vj->kvi", rot, _BOX_FACES)
     pick_corners, pick_faces, idx, uvs = _repeated_box_template(len(yaws))
-    return (
+    return Mesh(
         list(pick_corners(corners.reshape(-1, 3).tolist())),
         idx,
         list(pick_faces(faces.reshape(-1, 3).tolist())),
@@ -283,4 +315,86 @@ def with_uv_rect(mesh: Mesh, u0: float, v0: float, u1: float, v1: float) -> Mesh
     verts, idx, normals, uvs = mesh
     uv = np.clip(np.asarray(uvs, dtype=np.float64), 0.0, 1.0)
     uv = np.column_stack([u0 + uv[:, 0] * (u1 - u0), v0 + uv[:, 1] * (v1 - v0)])
-    return verts, idx, normals, uv.tolist()
+    return Mesh(verts, idx, normals, uv.tolist())
+
+
+def _grid_indices(rows: int, cols: int) -> np.ndarray:
+    """Two triangles per cell of a (rows+1) x (cols+1) vertex grid."""
+    i, j = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    a = (i * (cols + 1) + j).ravel()
+    b = a + cols + 1
+    return np.stack([a, a + 1, b, a + 1, b + 1, b], axis=1).ravel().astype(np.int32)
+
+
+def ellipsoid(radii: tuple[float, float, float], rings: int = 16, segments: int = 24) -> Mesh:
+    """An axis-aligned ellipsoid centred at the origin, smooth normals, equirectangular UVs.
+
+    Args:
+        radii: semi-axes (x, y, z) in metres, all > 0.
+        rings: latitude bands (>= 2).
+        segments: longitude bands (>= 3).
+    """
+    r = np.asarray(radii, np.float64)
+    if r.shape != (3,) or (r <= 0).any() or rings < 2 or segments < 3:
+        raise ValueError(
+            f"ellipsoid needs 3 positive radii, rings >= 2, segments >= 3, got {radii}, {rings}, {segments}"
+        )
+    theta = np.linspace(0.0, np.pi, rings + 1)[:, None]  # polar angle from +z
+    phi = np.linspace(0.0, 2.0 * np.pi, segments + 1)[None, :]
+    unit = np.stack(
+        [np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta) + 0 * phi], -1
+    ).reshape(-1, 3)
+    normals = unit / r
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    u, v = np.meshgrid(np.linspace(0, 1, segments + 1), np.linspace(0, 1, rings + 1))
+    uvs = np.stack([u.ravel(), v.ravel()], 1)
+    return Mesh((unit * r).tolist(), _grid_indices(rings, segments).tolist(), normals.tolist(), uvs.tolist())
+
+
+def tube(centres: np.ndarray, radii: np.ndarray, segments: int = 12) -> Mesh:
+    """A tube of circular cross-section swept along a polyline, with capped ends.
+
+    Args:
+        centres: (k, 3) points of the centre line (metres), k >= 2, consecutive points distinct.
+        radii: (k,) radius at each point (metres), > 0.
+        segments: sides of the cross-section (>= 3).
+    """
+    c = np.asarray(centres, np.float64)
+    rad = np.asarray(radii, np.float64)
+    if c.ndim != 2 or c.shape[1] != 3 or len(c) < 2 or rad.shape != (len(c),) or (rad <= 0).any():
+        raise ValueError(f"tube needs (k>=2, 3) centres and k positive radii, got {c.shape}, {rad.shape}")
+    tangents = np.gradient(c, axis=0)
+    lengths = np.linalg.norm(tangents, axis=1, keepdims=True)
+    if (lengths < 1e-12).any():
+        raise ValueError("tube centres must be distinct consecutive points")
+    tangents /= lengths
+    # A frame that turns with the curve: a fixed reference vector made orthogonal per point.
+    ref = np.array([0.0, 0.0, 1.0])
+    if np.abs(tangents @ ref).max() > 0.9:
+        ref = np.array([1.0, 0.0, 0.0])
+    n1 = ref - (tangents @ ref)[:, None] * tangents
+    n1 /= np.linalg.norm(n1, axis=1, keepdims=True)
+    n2 = np.cross(tangents, n1)
+    ang = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    ring = np.cos(ang)[None, :, None] * n1[:, None] + np.sin(ang)[None, :, None] * n2[:, None]
+    side = (c[:, None] + rad[:, None, None] * ring).reshape(-1, 3)
+    normals = ring.reshape(-1, 3)
+    u, v = np.meshgrid(np.linspace(0, 1, segments + 1), np.linspace(0, 1, len(c)))
+    uvs = np.stack([u.ravel(), v.ravel()], 1)
+    indices = [_grid_indices(len(c) - 1, segments)]
+    verts, norms, coords = [side], [normals], [uvs]
+    for end, sign in ((0, -1.0), (len(c) - 1, 1.0)):  # caps: a fan around the end point
+        base = sum(len(x) for x in verts)
+        rim = c[end] + rad[end] * ring[end]
+        verts.append(np.vstack([c[end], rim]))
+        norms.append(np.repeat(sign * tangents[end][None], segments + 2, axis=0))
+        coords.append(np.full((segments + 2, 2), 0.5))
+        k = np.arange(segments)
+        fan = np.stack([np.full(segments, base), base + 1 + k, base + 2 + k], 1)
+        indices.append((fan if sign > 0 else fan[:, ::-1]).ravel().astype(np.int32))
+    return Mesh(
+        np.vstack(verts).tolist(),
+        np.concatenate(indices).tolist(),
+        np.vstack(norms).tolist(),
+        np.vstack(coords).tolist(),
+    )
