@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.common.agent import Agent
+from lcd.lifelong.policy import FIXED_POLICIES, FixedPolicy
 from lcd_env.encoding import confidence_column
 
 
@@ -30,6 +31,11 @@ class FixedAgent:
 
     def __init__(self, name: str, admit_all: bool, filter_generic: bool) -> None:
         self.name, self.admit_all, self.filter_generic = name, admit_all, filter_generic
+
+    @classmethod
+    def of(cls, policy: FixedPolicy, name: str | None = None) -> FixedAgent:
+        """The agent of one of :data:`lcd.lifelong.policy.FIXED_POLICIES` (named ``name`` if given)."""
+        return cls(name or policy.name, policy.admit_all, policy.filter_generic)
 
     def reset(self, seed: int | None = None) -> None:
         pass
@@ -174,17 +180,10 @@ class NoisyOracleAgent(OracleAgent):
 # How far `noise-floor` moves LifelongConfig.retrain_seed (0 there: the usual retraining streams).
 NOISE_FLOOR_SALT = 1
 
-BASELINES = ("paper", "paper-no-filter", "generic-only", "random", "confidence", "oracle", "oracle-touch",
-             "anti-oracle", "noisy-oracle", "noise-floor")  # fmt: skip
-_NO_PARAMETER = (
-    "paper",
-    "paper-no-filter",
-    "generic-only",
-    "oracle",
-    "oracle-touch",
-    "anti-oracle",
-    "noise-floor",
-)
+# The fixed ones (paper, paper-no-filter, generic-only) are lcd.lifelong.policy.FIXED_POLICIES.
+BASELINES = (*FIXED_POLICIES, "random", "confidence", "oracle", "oracle-touch", "anti-oracle", "noisy-oracle",
+             "noise-floor")  # fmt: skip
+_NO_PARAMETER = (*FIXED_POLICIES, "oracle", "oracle-touch", "anti-oracle", "noise-floor")
 
 
 def episode_env_kwargs(spec: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -214,9 +213,10 @@ def _needs_env(name: str, env: gym.Env[Any, Any] | None) -> gym.Env[Any, Any]:
 def make_baseline(spec: str, env: gym.Env[Any, Any] | None = None) -> Agent:
     """An agent from its name, with an optional parameter: ``"random:0.3"``, ``"noisy-oracle:0.2"``.
 
-    Names: paper (admit all, filter), paper-no-filter, generic-only (admit
-    nothing), random[:p], confidence[:portion], oracle, oracle-touch, anti-oracle,
-    noisy-oracle:p (the last three need ``env``), noise-floor (the paper's
+    Names: the fixed policies of :data:`lcd.lifelong.policy.FIXED_POLICIES`
+    (paper: admit all, filter; paper-no-filter; generic-only: admit nothing),
+    random[:p], confidence[:portion], oracle, oracle-touch, anti-oracle,
+    noisy-oracle:p (the oracles need ``env``), noise-floor (the paper's
     policy; its episodes run under :func:`episode_env_kwargs`).
     """
     name, _, arg = spec.partition(":")
@@ -226,12 +226,10 @@ def make_baseline(spec: str, env: gym.Env[Any, Any] | None = None) -> Agent:
         raise ValueError(f"agent parameter of {spec!r} must be a number") from None
     if name in _NO_PARAMETER and value is not None:
         raise ValueError(f"agent {name!r} takes no parameter, got {spec!r}")
-    if name in ("paper", "noise-floor"):
-        return FixedAgent(name, admit_all=True, filter_generic=True)
-    if name == "paper-no-filter":
-        return FixedAgent("paper-no-filter", admit_all=True, filter_generic=False)
-    if name == "generic-only":
-        return FixedAgent("generic-only", admit_all=False, filter_generic=False)
+    if name in FIXED_POLICIES:
+        return FixedAgent.of(FIXED_POLICIES[name])
+    if name == "noise-floor":
+        return FixedAgent.of(FIXED_POLICIES["paper"], name)
     if name == "random":
         return RandomAgent(0.5 if value is None else value)
     if name == "confidence":

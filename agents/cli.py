@@ -115,13 +115,14 @@ def _add_experiments(sub: argparse._SubParsersAction) -> None:
     )
     gen.set_defaults(func=commands.cmd_generic)
     pap = sub.add_parser(
-        "paper", help="the paper's experiments: supervised, generic, proposed with / without filter"
+        "paper", help="the paper's experiments: supervised, generic, the paper's policy with / without filter"
     )
     _experiment_args(
         pap, seeds="0,1,2", out="runs/paper", out_help="run directories, results, table1.md, figures"
     )
     pap.add_argument("--methods", default="all",
-                     help="'all' or a list of supervised,generic,proposed,proposed_no_filter")  # fmt: skip
+                     help="'all' or a list of supervised,generic,paper,paper-no-filter (the last two were "
+                     "called proposed, proposed_no_filter: still accepted)")  # fmt: skip
     pap.add_argument("--generations", type=int, default=1, help="adaptation generations (the paper: 1)")
     pap.add_argument("--extra-groups", default="retrain", choices=("retrain", "mixed", "alternate"),
                      help="object groups of the extra drives (with --generations > 1); 'retrain' keeps the "

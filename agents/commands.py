@@ -88,12 +88,14 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from lcd.experiments.datasets import parse_datasets
     from lcd.experiments.paper import parse_methods, parse_seeds, run_paper
     from lcd.experiments.supervised import SupervisedConfig
-    from lcd.lifelong import lifelong_config
+    from lcd.lifelong import lifelong_config, renamed_note
 
     cfg = lifelong_config(args.preset)
     datasets = flag_value("--datasets", parse_datasets, args.datasets)
     seeds = flag_value("--seeds", parse_seeds, args.seeds)
     methods = flag_value("--methods", parse_methods, args.methods)
+    if note := renamed_note(m.strip() for m in args.methods.split(",")):
+        print(f"lcd paper: --methods: {note}", file=sys.stderr)
     out = run_paper(
         args.preset,
         datasets,

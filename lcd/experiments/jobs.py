@@ -5,7 +5,9 @@
   recipe) in ``OUT/runs/<dataset>/seed<k>/<method>/``; a folder holding another
   configuration is refused.
 - ``lifelong_rows``: a ``LifelongRun`` run directory there (resumed, extended
-  with more generations, or read), plus ``paper_timing.json``.
+  with more generations, or read), plus ``paper_timing.json``; a directory
+  under the method's old name (``proposed``, ``proposed_no_filter``) is used
+  when only that one exists (:func:`method_dir`).
 - ``Gen1``: the generation-1 detector of one (workspace, seed), trained into
   the shared cache once, when first needed.
 """
@@ -37,16 +39,12 @@ from lcd.lifelong import (
     GenerationResult,
     LifelongConfig,
     LifelongRun,
-    paper_policy,
-    paper_policy_without_filter,
 )
+from lcd.lifelong.policy import FIXED_POLICIES, RENAMED
 from lcd.metrics import Scores
 from lcd.priors.types import ObjectPrior
 
-POLICIES: dict[str, AdmissionPolicy] = {
-    "proposed": paper_policy,
-    "proposed_no_filter": paper_policy_without_filter,
-}
+POLICIES: dict[str, AdmissionPolicy] = {m: FIXED_POLICIES[m] for m in ("paper", "paper-no-filter")}
 RESULT_FORMAT = "lcd-paper-result"
 TIMING_FILE = "paper_timing.json"  # inside a LifelongRun directory: seconds per generation
 
@@ -79,6 +77,14 @@ def stored_result(
 def scores_points(s: Scores) -> dict[str, float]:
     return {"precision": round(100 * s.precision, 2), "recall": round(100 * s.recall, 2),
             "f_score": round(100 * s.f_score, 2)}  # fmt: skip
+
+
+def method_dir(root: Path, method: str) -> Path:
+    """``root/<method>``, or the folder under the method's old name when only that one exists."""
+    for old in (o for o, new in RENAMED.items() if new == method):
+        if (root / old).is_dir() and not (root / method).exists():
+            return root / old
+    return root / method
 
 
 # -- one (workspace, seed) and one dataset ------------------------------------------------------
@@ -173,7 +179,7 @@ def supervised_row(job: Job, sup: SupervisedConfig) -> dict[str, Any]:
 
 def lifelong_rows(job: Job, method: str, rounds: list[str]) -> list[dict[str, Any]]:
     """Rows of generations 2 .. len(rounds) + 1 of ``method``'s LifelongRun (resumed where done)."""
-    root = job.root / method
+    root = method_dir(job.root, method)
     if not (root / "run.json").exists():
         job.gen1.get()  # train generation 1 into the shared cache once per (workspace, seed)
     timing_path = root / TIMING_FILE
@@ -224,7 +230,7 @@ def figure_columns(job: Job, methods: list[str], final: int, n: int) -> list[Fig
         elif m == "supervised":
             models[m] = load_checkpoint(job.root / m / "detector.pt", expected_config=job.det)[0]
         else:
-            path = job.root / m / "checkpoints" / f"gen_{final:03d}.pt"
+            path = method_dir(job.root, m) / "checkpoints" / f"gen_{final:03d}.pt"
             models[m] = load_checkpoint(path, expected_config=job.det)[0]
     idx = np.array(frames)
     preds = {m: predict(model, a.pairs.ref[idx], a.pairs.live[idx]) > job.cfg.threshold

@@ -1,4 +1,4 @@
-"""The paper's experiments: supervised, generic and proposed (with and without the filter).
+"""The paper's experiments: supervised, generic and the paper's policy (with and without the filter).
 
 For every seed, workspace and test group ``g`` (dataset ``XX-g``) in the
 selection, the workspace ``Workspace(kind, seed)`` is driven and each method
@@ -6,8 +6,12 @@ scored by the pooled pixel F-score on the test round ``group{g}``:
 
 - ``supervised``: trained with the ground truth of round ``group{3-g}`` (lcd.experiments.supervised);
 - ``generic``: the generation-1 detector (``lcd.detect.generic.generic_detector``, cached per (workspace, seed));
-- ``proposed``: a ``LifelongRun`` with ``paper_policy`` (admit every detection, filter the bank);
-- ``proposed_no_filter``: the same with ``paper_policy_without_filter``.
+- ``paper``: a ``LifelongRun`` with ``paper_policy`` (admit every detection, filter the bank);
+- ``paper-no-filter``: the same with ``paper_policy_without_filter``.
+
+(``paper`` and ``paper-no-filter`` were called ``proposed`` and
+``proposed_no_filter``; the old names are read as the new ones, and a run
+directory written under an old name is read and resumed where it is.)
 
 The lifelong methods learn from ``generations`` drives: the retrain round
 ``group{3-g}`` (the paper: one generation), then ``generations - 1`` extra
@@ -33,19 +37,19 @@ from lcd.experiments.jobs import Gen1, Job, figure_columns, generic_row, lifelon
 from lcd.experiments.plots import Figure4Column, figure3, figure4, pick_columns
 from lcd.experiments.report import generations_table, methods_table, table1, write_rows
 from lcd.experiments.supervised import SupervisedConfig
-from lcd.lifelong import LifelongConfig, lifelong_config
+from lcd.lifelong import LifelongConfig, current_name, lifelong_config
 from lcd.priors import generic_bank
 from lcd.sim.simulator import Workspace
 
-METHODS = ("supervised", "generic", "proposed", "proposed_no_filter")
-COMPUTE_ORDER = ("generic", "supervised", "proposed", "proposed_no_filter")  # generic pays generation 1
+METHODS = ("supervised", "generic", "paper", "paper-no-filter")  # the last two: lcd.lifelong.FIXED_POLICIES
+COMPUTE_ORDER = ("generic", "supervised", "paper", "paper-no-filter")  # generic pays generation 1
 EXTRA_GROUPS = ("retrain", "mixed", "alternate")
 
 
 def parse_methods(spec: str | Sequence[str]) -> list[str]:
-    """``"all"``, ``"generic,proposed"`` or a list -> methods in ``METHODS`` order."""
+    """``"all"``, ``"generic,paper"`` or a list -> methods in ``METHODS`` order (old names read as new)."""
     names = list(METHODS) if spec == "all" else (spec.split(",") if isinstance(spec, str) else list(spec))
-    names = [n.strip() for n in names if n.strip()]
+    names = [current_name(n.strip()) for n in names if n.strip()]
     bad = [n for n in names if n not in METHODS]
     if bad or not names:
         raise ValueError(f"unknown method(s) {bad or names!r}; valid: {', '.join(METHODS)} or 'all'")
@@ -193,7 +197,7 @@ def _write_outputs(
     files["table1.md"].write_text(t1)
     text = methods_table(rows)
     if meta["generations"] > 1:
-        for m in ("proposed", "proposed_no_filter"):
+        for m in ("paper", "paper-no-filter"):
             if m in meta["methods"]:
                 text += "\n" + generations_table(rows, m)
     files["methods.md"].write_text(text)

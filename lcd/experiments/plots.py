@@ -19,8 +19,8 @@ from lcd.metrics import f_score
 COLOURS = {
     "supervised": "#4c72b0",
     "generic": "#8c8c8c",
-    "proposed_no_filter": "#dd8452",
-    "proposed": "#55a868",
+    "paper-no-filter": "#dd8452",
+    "paper": "#55a868",
 }
 INVALID_GREY = 0.35  # grey level of pixels outside the alignment warp in mask panels
 

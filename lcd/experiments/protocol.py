@@ -33,7 +33,7 @@ import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -42,15 +42,16 @@ import numpy as np
 
 from lcd.experiments.datasets import parse_datasets
 from lcd.lifelong import (
+    FIXED_POLICIES,
+    RENAMED,
     AdmissionPolicy,
     LifelongRun,
-    admit_none,
     anti_oracle_policy,
+    current_name,
     lifelong_config,
     noisy_oracle_policy,
     oracle_policy,
-    paper_policy,
-    paper_policy_without_filter,
+    renamed_note,
     touch_oracle_policy,
 )
 from lcd.lifelong.config import PROTOCOL_OVERRIDES
@@ -61,7 +62,7 @@ POLICIES = (
     "oracle",
     "oracle-touch",
     "anti-oracle",
-    "none",
+    "generic-only",  # was "none" (lcd.lifelong.RENAMED): old records are read under the new name
     "noisy-oracle:P",
 )  # P: the share of bits flipped
 DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
@@ -94,10 +95,8 @@ class Episode:
 
 
 def _policy(name: str, run: LifelongRun) -> AdmissionPolicy:
-    if name == "paper":
-        return paper_policy
-    if name == "paper-no-filter":
-        return paper_policy_without_filter
+    if name in FIXED_POLICIES:
+        return FIXED_POLICIES[name]
     if name == "oracle":
         return oracle_policy(run.truth)
     if name == "anti-oracle":
@@ -106,7 +105,7 @@ def _policy(name: str, run: LifelongRun) -> AdmissionPolicy:
         return touch_oracle_policy(run.truth)
     if name.startswith("noisy-oracle:"):
         return noisy_oracle_policy(run.truth, float(name.partition(":")[2]), run.seed)
-    return admit_none
+    raise ValueError(f"unknown policy {name!r}")
 
 
 def _check_policy(name: str) -> None:
@@ -207,7 +206,15 @@ def _parse_variant(spec: str) -> tuple[str, dict[str, Any]]:
 
 
 def _records(out: Path) -> list[dict[str, Any]]:
-    return [json.loads(path.read_text()) for path in sorted((out / "records").glob("*.json"))]
+    """The records in ``out``, each policy under its current name (``none`` is ``generic-only``)."""
+    recs = [json.loads(path.read_text()) for path in sorted((out / "records").glob("*.json"))]
+    return [{**r, "policy": current_name(r["policy"])} for r in recs]
+
+
+def _done(out: Path, ep: Episode) -> bool:
+    """Whether ``ep``'s record exists, under its name or the one its policy had before (``RENAMED``)."""
+    names = [ep.policy, *(old for old, new in RENAMED.items() if new == ep.policy)]
+    return any((out / "records" / f"{replace(ep, policy=n).name}.json").exists() for n in names)
 
 
 def summary(out: Path) -> str:
@@ -318,13 +325,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         keep = None if args.figure_variants is None else set(args.figure_variants.split(","))
         recs = [r for r in _records(args.out) if (keep is None or r["variant"] in keep)
-                and r["policy"] in args.policies.split(",")]  # fmt: skip
+                and r["policy"] in map(current_name, args.policies.split(","))]  # fmt: skip
         for path in draw_figures(recs, args.figures, _command()):
             print(path)
         return 0
     if args.validation_drives < 1:
         p.error(f"--validation-drives must be >= 1, got {args.validation_drives}")
-    policies = args.policies.split(",")
+    if note := renamed_note(args.policies.split(",")):
+        print(f"--policies: {note}", file=sys.stderr)
+    policies = [current_name(n) for n in args.policies.split(",")]
     for name in policies:
         try:
             _check_policy(name)
@@ -340,7 +349,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    args.validation_drives)
            for kind, group in parse_datasets(args.datasets) for s in args.seeds.split(",")
            for v, ov in variants.items() for pol in policies]  # fmt: skip
-    todo = [e for e in eps if not (args.out / "records" / f"{e.name}.json").exists()]
+    todo = [e for e in eps if not _done(args.out, e)]
     print(f"{len(eps)} episodes, {len(todo)} to run", flush=True)
     with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
         n, commit = len(todo), _commit()

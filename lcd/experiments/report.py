@@ -14,14 +14,16 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from lcd.lifelong.policy import current_name
+
 FIELDS = (
     "dataset",  # e.g. "LR-1"
     "workspace",  # workspace kind
     "test_group",  # object group of the test round
     "seed",  # decides the room and the training
     "preset",  # tiny / quick / paper
-    "method",  # supervised, generic, proposed, proposed_no_filter
-    "generation",  # detector generation (1 generic, 2.. proposed; empty for supervised)
+    "method",  # supervised, generic, paper, paper-no-filter (lcd.experiments.paper.METHODS)
+    "generation",  # detector generation (1 generic, 2.. paper's policy; empty for supervised)
     "round",  # the drive the generation learnt from (lifelong methods)
     "precision",  # points, pooled over the valid pixels of the test round
     "recall",  # points
@@ -36,19 +38,24 @@ FIELDS = (
     "seconds",  # wall time of computing this row (when it was computed; resumed rows keep it)
 )
 
-METHOD_LABELS = {
+METHOD_LABELS = {  # column order of the tables and figures
     "supervised": "supervised",
     "generic": "generic",
-    "proposed_no_filter": "proposed w/o filter",
-    "proposed": "proposed",
+    "paper-no-filter": "paper-no-filter",
+    "paper": "paper",
 }
+
+
+def _method(row: dict[str, Any]) -> str:
+    """The row's method, under its current name (rows written before the rename say ``proposed``)."""
+    return current_name(row["method"])
 
 
 def final_rows(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (dataset, seed, method) the row of the latest generation (supervised and generic have one)."""
     best: dict[tuple[str, int, str], dict[str, Any]] = {}
     for r in rows:
-        key = (r["dataset"], r["seed"], r["method"])
+        key = (r["dataset"], r["seed"], _method(r))
         if key not in best or (r["generation"] or 0) > (best[key]["generation"] or 0):
             best[key] = r
     return list(best.values())
@@ -58,7 +65,7 @@ def f_by(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[int, float]
     """{method: {dataset: {seed: F}}} of the final rows."""
     out: dict[str, dict[str, dict[int, float]]] = defaultdict(lambda: defaultdict(dict))
     for r in final_rows(rows):
-        out[r["method"]][r["dataset"]][r["seed"]] = float(r["f_score"])
+        out[_method(r)][r["dataset"]][r["seed"]] = float(r["f_score"])
     return out
 
 
@@ -99,12 +106,12 @@ def table1(rows: Sequence[dict[str, Any]]) -> str:
     over datasets per seed, then gives mean ± std over seeds.
     """
     f = f_by(rows)
-    without, with_ = f.get("proposed_no_filter", {}), f.get("proposed", {})
+    without, with_ = f.get("paper-no-filter", {}), f.get("paper", {})
     datasets = [d for d in dataset_order(rows) if d in without or d in with_]
     if not datasets:
-        return "Table 1 needs the methods proposed and proposed_no_filter.\n"
+        return "Table 1 needs the methods paper and paper-no-filter.\n"
     seeds = sorted({r["seed"] for r in rows})
-    gens = sorted({r["generation"] for r in rows if r["method"] in ("proposed", "proposed_no_filter")})
+    gens = sorted({r["generation"] for r in rows if _method(r) in ("paper", "paper-no-filter")})
     lines = [
         f"F-score (points) on the test round, mean ± std over {len(seeds)} seed(s) "
         f"({', '.join(map(str, seeds))}), generation {gens[-1] if gens else '?'}.",
@@ -145,11 +152,12 @@ def methods_table(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generations_table(rows: Sequence[dict[str, Any]], method: str = "proposed") -> str:
+def generations_table(rows: Sequence[dict[str, Any]], method: str = "paper") -> str:
     """F (points, mean ± std over seeds) of ``method`` per dataset and generation (generic = 1)."""
+    method = current_name(method)
     by: dict[str, dict[int, dict[int, float]]] = defaultdict(lambda: defaultdict(dict))
     for r in rows:
-        if r["method"] in (method, "generic"):
+        if _method(r) in (method, "generic"):
             by[r["dataset"]][int(r["generation"])][r["seed"]] = float(r["f_score"])
     gens = sorted({g for d in by.values() for g in d})
     lines = [

@@ -12,7 +12,7 @@ Two recipes (:class:`SupervisedConfig`):
   (workspace, seed) and retrain its decoder, encoder frozen, exactly as a
   lifelong generation does (``retrain_iterations`` steps), on every labelled
   pair plus ``synthetic_pairs`` synthetic pairs of the generic bank. The only
-  difference from the proposed method's generation 2 is the labels: ground
+  difference from the paper's policy's generation 2 is the labels: ground
   truth on every frame instead of the detector's own detections. Costs one
   retraining.
 - ``"scratch"``: train the whole network from scratch (``train_generation1``,

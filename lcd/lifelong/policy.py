@@ -3,11 +3,16 @@
 A policy is a plain callable ``policy(observation, context) -> Admission``. It
 sees the candidates and their features, never the ground truth; an oracle is
 built explicitly from the truth (:func:`oracle_policy`) for analysis.
+
+The fixed policies (:data:`FIXED_POLICIES`: ``paper``, ``paper-no-filter``,
+``generic-only``) carry the names that `lcd paper`'s methods, `lcd compare`'s
+baseline agents and the protocol's policies share; :data:`RENAMED` maps the
+names used before.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,19 +52,55 @@ class Admission:
 AdmissionPolicy = Callable[[Observation, PolicyContext], Admission]
 
 
-def paper_policy(obs: Observation, ctx: PolicyContext) -> Admission:
-    """The paper's fixed policy: admit every detection and filter the generic bank."""
-    return Admission(np.ones(len(obs.candidates), bool), True, "paper")
+@dataclass(frozen=True)
+class FixedPolicy:
+    """A policy blind to the candidates' features: admit every candidate or none, filter or not.
+
+    Called as an :data:`AdmissionPolicy`; ``name`` is recorded with every
+    admitted entry and in the metrics line of every generation it makes.
+    """
+
+    name: str
+    admit_all: bool  # admit every candidate (else none)
+    filter_generic: bool  # filter the generic bank
+    summary: str  # one line: what it is
+
+    def __call__(self, obs: Observation, ctx: PolicyContext) -> Admission:
+        return Admission(np.full(len(obs.candidates), self.admit_all, bool), self.filter_generic, self.name)
 
 
-def paper_policy_without_filter(obs: Observation, ctx: PolicyContext) -> Admission:
-    """The paper's ablation: admit every detection, keep the whole generic bank."""
-    return Admission(np.ones(len(obs.candidates), bool), False, "paper-no-filter")
+# The fixed policies, by name: the one vocabulary of `lcd paper`'s methods, `lcd compare`'s
+# baseline agents and the protocol's policies.
+FIXED_POLICIES: dict[str, FixedPolicy] = {p.name: p for p in (
+    #           name               admit all  filter  what it is
+    FixedPolicy("paper",           True,      True,   "the paper's policy: admit every detection, filter the bank"),
+    FixedPolicy("paper-no-filter", True,      False,  "the paper's ablation: admit every detection, keep the bank"),
+    FixedPolicy("generic-only",    False,     False,  "admit nothing: retrain on the generic bank only"),
+)}  # fmt: skip
+# Names used before the vocabulary was one: old name -> name (`lcd paper`'s methods, the protocol's "none").
+RENAMED: dict[str, str] = {
+    "proposed": "paper",
+    "proposed_no_filter": "paper-no-filter",
+    "none": "generic-only",
+}
+
+paper_policy = FIXED_POLICIES["paper"]
+paper_policy_without_filter = FIXED_POLICIES["paper-no-filter"]
+admit_none = FIXED_POLICIES["generic-only"]
 
 
-def admit_none(obs: Observation, ctx: PolicyContext) -> Admission:
-    """Admit nothing (retrain on the generic bank only)."""
-    return Admission(np.zeros(len(obs.candidates), bool), False, "none")
+def current_name(name: str) -> str:
+    """``name``, or what it is called now if it is an old name (:data:`RENAMED`)."""
+    return RENAMED.get(name, name)
+
+
+def renamed_note(names: Iterable[str]) -> str | None:
+    """One line naming the old names among ``names`` and what they are called now; None if none is old."""
+    old = list(dict.fromkeys(n for n in names if n in RENAMED))
+    if not old:
+        return None
+    renames = ", ".join(f"{o!r} is now {RENAMED[o]!r}" for o in old)
+    return f"deprecated name{'s' if len(old) > 1 else ''}: {renames} (still accepted for now)"
 
 
 def oracle_policy(

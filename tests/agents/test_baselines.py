@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 import lcd_env  # noqa: F401  (registers the ids)
-from agents.baselines import BASELINES, episode_env_kwargs, make_baseline
+from agents.baselines import BASELINES, FixedAgent, episode_env_kwargs, make_baseline
 from agents.cli import main
 from agents.common.agent import Agent
 from agents.evaluation.compare import EpisodeSpec, run_specs, summarise, table_markdown, write_outputs
 from agents.evaluation.episode import episode_table, run_episode
+from lcd.lifelong import FIXED_POLICIES
 from lcd_env.encoding import confidence_column
 
 FAST = {"threshold": 0.2, "retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
@@ -88,6 +89,14 @@ def test_every_baseline_acts_as_documented(env):
 def test_bad_agent_specs(spec, message):
     with pytest.raises(ValueError, match=message):
         make_baseline(spec)
+
+
+def test_the_fixed_agents_are_the_fixed_policies_of_lcd():
+    assert BASELINES[: len(FIXED_POLICIES)] == tuple(FIXED_POLICIES)
+    for name, policy in FIXED_POLICIES.items():
+        agent = make_baseline(name)
+        assert isinstance(agent, FixedAgent) and agent.name == name
+        assert (agent.admit_all, agent.filter_generic) == (policy.admit_all, policy.filter_generic)
 
 
 class _Truth:

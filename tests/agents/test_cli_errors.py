@@ -33,7 +33,7 @@ def one_error_line(capsys, command: str) -> str:
         (["compare", "--lifelong", "{bad", "--preset", "tiny"], "--lifelong must be a JSON object"),
         (["compare", "--workers", "0", "--preset", "tiny"], "--backend: backend workers must be an int >= 1"),
         (["run", "--agent", "random:x", "--preset", "tiny"], "--agent: agent parameter of 'random:x'"),
-        (["paper", "--methods", "proposed,nope"], "--methods: unknown method(s) ['nope']"),
+        (["paper", "--methods", "paper,nope"], "--methods: unknown method(s) ['nope']"),
         ([*TOY_TRAIN, "--eval-seeds", "1", "--train-seeds", "1"], "eval_seeds must be held out"),
         (["train", "--agent", "reinforce", "--n-steps", "8"], "--n-steps: not an option of agent reinforce"),
     ],

@@ -15,8 +15,9 @@ CFG = lifelong_config("tiny", threshold=0.2)  # a barely trained tiny detector i
 
 def test_parse_methods():
     assert parse_methods("all") == list(METHODS)
-    assert parse_methods("proposed, generic") == ["generic", "proposed"]
-    for bad in ("", "generic,oracle", ["proposed", "gpt"]):
+    assert parse_methods("paper, generic") == ["generic", "paper"]
+    assert parse_methods("proposed_no_filter,proposed") == ["paper", "paper-no-filter"]  # the old names
+    for bad in ("", "generic,oracle", ["paper", "gpt"], "paper_no_filter"):
         with pytest.raises(ValueError, match="unknown method"):
             parse_methods(bad)
 
@@ -73,7 +74,7 @@ def test_all_methods_then_a_second_invocation_reuses_everything(tmp_path, fast_b
     )  # generation 1 trained once for the workspace and seed, shared by 2 datasets x 3 uses
     got = {(r["dataset"], r["method"], r["generation"]) for r in first.rows}
     assert got == {(d, m, g) for d in ("LR-1", "LR-2")
-                   for m, g in (("supervised", None), ("generic", 1), ("proposed", 2), ("proposed_no_filter", 2))}  # fmt: skip
+                   for m, g in (("supervised", None), ("generic", 1), ("paper", 2), ("paper-no-filter", 2))}  # fmt: skip
     assert not any(r["resumed"] for r in first.rows)
     for r in first.rows:
         assert 0.0 <= r["f_score"] <= 100.0 and r["seconds"] is not None
@@ -84,12 +85,12 @@ def test_all_methods_then_a_second_invocation_reuses_everything(tmp_path, fast_b
     # the generic row is the lifelong runs' generation 1 (one detector, one cache)
     for ds in ("LR-1", "LR-2"):
         gen1 = json.loads(
-            (out / "runs" / ds / "seed0" / "proposed" / "metrics.jsonl").read_text().split("\n")[0]
+            (out / "runs" / ds / "seed0" / "paper" / "metrics.jsonl").read_text().split("\n")[0]
         )
         row = next(r for r in first.rows if r["dataset"] == ds and r["method"] == "generic")
         assert row["f_score"] == round(100 * gen1["test"]["f_score"], 2)
-    proposed = [r for r in first.rows if r["method"] == "proposed"]
-    assert all(r["filtered"] == (r["admitted"] >= CFG.filter_min_positives) for r in proposed)
+    paper = [r for r in first.rows if r["method"] == "paper"]
+    assert all(r["filtered"] == (r["admitted"] >= CFG.filter_min_positives) for r in paper)
 
     before = _snapshot(out)
 
@@ -109,16 +110,31 @@ def test_all_methods_then_a_second_invocation_reuses_everything(tmp_path, fast_b
 
 def test_more_generations_extend_finished_runs(tmp_path, fast_budget):
     kw = {"preset": "tiny", "datasets": LR[:1], "seeds": [0], "out_dir": tmp_path / "out",
-          "methods": ["generic", "proposed"], "lifelong": CFG, "figure_frames": 0, "progress": False}  # fmt: skip
+          "methods": ["generic", "paper"], "lifelong": CFG, "figure_frames": 0, "progress": False}  # fmt: skip
     one = run_paper(**kw)
     two = run_paper(**kw, generations=2)
     gens = [(r["method"], r["generation"], r["round"], r["resumed"]) for r in two.rows]
-    assert gens == [("generic", 1, None, True), ("proposed", 2, "group2", True),
-                    ("proposed", 3, "extra_000_g2", False)]  # fmt: skip
+    assert gens == [("generic", 1, None, True), ("paper", 2, "group2", True),
+                    ("paper", 3, "extra_000_g2", False)]  # fmt: skip
     assert two.rows[1] | {"resumed": False} == one.rows[1]
     assert "gen 3" in (tmp_path / "out" / "methods.md").read_text()
     back = run_paper(**kw)  # asking for fewer generations reads the finished ones
     assert [r["generation"] for r in back.rows] == [1, 2]
+
+
+def test_a_run_directory_under_the_old_method_name_is_read_and_resumed(tmp_path, fast_budget, monkeypatch):
+    kw = {"preset": "tiny", "datasets": LR[:1], "seeds": [0], "out_dir": tmp_path / "out",
+          "methods": ["generic", "paper"], "lifelong": CFG, "figure_frames": 2, "progress": False}  # fmt: skip
+    first = run_paper(**kw)
+    seed_dir = tmp_path / "out" / "runs" / "LR-1" / "seed0"
+    (seed_dir / "paper").rename(seed_dir / "proposed")  # as `lcd paper` wrote it before the rename
+    for module in (generic, lifelong_run):
+        for name in ("train_generation1", "retrain_decoder"):
+            if hasattr(module, name):
+                monkeypatch.setattr(module, name, lambda *a, **k: pytest.fail("must not train"))
+    again = run_paper(**{**kw, "methods": ["generic", "proposed"]})
+    assert [{**r, "resumed": None} for r in again.rows] == [{**r, "resumed": None} for r in first.rows]
+    assert all(r["resumed"] for r in again.rows) and not (seed_dir / "paper").exists()
 
 
 def test_a_folder_of_another_configuration_is_refused(tmp_path, fast_budget):

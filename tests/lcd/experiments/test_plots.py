@@ -16,7 +16,7 @@ def _png_shape(path):
 def test_figure3_from_rows(tmp_path):
     rows = [make_row(ds, s, m, 10.0 * (i + 1) + s)
             for ds in ("CS-1", "LR-2") for s in (0, 1)
-            for i, m in enumerate(("supervised", "generic", "proposed_no_filter", "proposed"))]  # fmt: skip
+            for i, m in enumerate(("supervised", "generic", "paper-no-filter", "paper"))]  # fmt: skip
     path = figure3(rows, tmp_path / "f3.png")
     h, w, _ = _png_shape(path)
     assert 400 <= h <= 1200 and 700 <= w <= 2000
@@ -28,7 +28,7 @@ def test_figure3_needs_rows(tmp_path):
         figure3([], tmp_path / "f3.png")
 
 
-def _column(k, methods=("supervised", "generic", "proposed")):
+def _column(k, methods=("supervised", "generic", "paper")):
     rng = np.random.default_rng(k)
     img = rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
     change = np.zeros((48, 64), bool)

@@ -78,6 +78,24 @@ def test_summary_and_figures_from_records(tmp_path):
     assert (tmp_path / "fig" / "dose_response.png").stat().st_size > 10_000
 
 
+def test_records_of_the_old_policy_name_none_read_as_generic_only(tmp_path, capsys):
+    from lcd.experiments.protocol import POLICIES, Episode, _done
+
+    assert "generic-only" in POLICIES and "none" not in POLICIES
+    (tmp_path / "records").mkdir()
+    ep = Episode("living_room", 1, 0, "v", (), "generic-only", 2, "tiny")
+    assert not _done(tmp_path, ep)
+    old = tmp_path / "records" / "LR-1_seed0_v_none.json"  # as written before the rename
+    old.write_text(json.dumps(_record("none", 0.2, None)))
+    assert _done(tmp_path, ep)
+    assert "| v | generic-only | 1 |" in summary(tmp_path)
+    argv = [str(tmp_path), "--policies", "none", "--variant", "v=", "--datasets", "LR-1", "--seeds", "0",
+            "--drives", "2", "--preset", "tiny"]  # fmt: skip
+    assert main(argv) == 0  # the old record is the episode: nothing to run
+    out, err = capsys.readouterr()
+    assert "1 episodes, 0 to run" in out and "'none' is now 'generic-only'" in err
+
+
 def test_several_validation_drives_score_each_and_name_the_episode(tmp_path, capsys):
     from lcd.experiments.protocol import Episode, run_episode
 

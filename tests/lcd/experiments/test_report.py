@@ -9,11 +9,12 @@ from .conftest import make_row
 
 # final generation 3; the generation-2 rows (F 0) must be ignored by the tables
 F = {
-    ("LR-1", "proposed_no_filter"): (40.0, 50.0),
-    ("LR-1", "proposed"): (46.0, 52.0),
-    ("COR-2", "proposed_no_filter"): (30.0, 34.0),
-    ("COR-2", "proposed"): (28.0, 30.0),
+    ("LR-1", "paper-no-filter"): (40.0, 50.0),
+    ("LR-1", "paper"): (46.0, 52.0),
+    ("COR-2", "paper-no-filter"): (30.0, 34.0),
+    ("COR-2", "paper"): (28.0, 30.0),
 }
+OLD = {"paper": "proposed", "paper-no-filter": "proposed_no_filter"}  # the methods' names before
 
 
 @pytest.fixture
@@ -44,21 +45,29 @@ def test_table1_numbers(rows):
 
 def test_table1_without_both_lifelong_methods_says_so(rows):
     only = [r for r in rows if r["method"] in ("generic", "supervised")]
-    assert "needs the methods proposed and proposed_no_filter" in table1(only)
+    assert "needs the methods paper and paper-no-filter" in table1(only)
 
 
 def test_one_seed_prints_no_spread():
-    rows = [make_row("CS-1", 0, "proposed", 12.34), make_row("CS-1", 0, "proposed_no_filter", 10.0)]
+    rows = [make_row("CS-1", 0, "paper", 12.34), make_row("CS-1", 0, "paper-no-filter", 10.0)]
     assert "| CS-1 | 10.0 | 12.3 | +2.3 |" in table1(rows)
 
 
 def test_methods_and_generations_tables(rows):
     text = methods_table(rows)
-    assert text.splitlines()[0] == "| dataset | supervised | generic | proposed w/o filter | proposed |"
+    assert text.splitlines()[0] == "| dataset | supervised | generic | paper-no-filter | paper |"
     assert "| LR-1 | 70.0 ± 0.0 | 20.5 ± 0.7 | 45.0 ± 7.1 | 49.0 ± 4.2 |" in text
-    gens = generations_table(rows, "proposed")
-    assert gens.splitlines()[0] == "| dataset (proposed) | gen 1 | gen 2 | gen 3 |"
+    gens = generations_table(rows, "paper")
+    assert gens.splitlines()[0] == "| dataset (paper) | gen 1 | gen 2 | gen 3 |"
     assert "| COR-2 | 20.5 ± 0.7 | 0.0 ± 0.0 | 29.0 ± 1.4 |" in gens
+
+
+def test_rows_written_under_the_old_method_names_make_the_same_tables(rows):
+    old = [{**r, "method": OLD.get(r["method"], r["method"])} for r in rows]
+    assert any(r["method"] == "proposed" for r in old)
+    assert table1(old) == table1(rows)
+    assert methods_table(old) == methods_table(rows)
+    assert generations_table(old, "proposed") == generations_table(rows, "paper")
 
 
 def test_fmt():
