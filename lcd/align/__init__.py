@@ -27,10 +27,12 @@ ECC or the identity takes over.
 
 Homographies map live pixel coordinates to reference pixel coordinates
 (``ref(H @ x) ~ live(x)``). Every step is deterministic: the same inputs give
-the same output.
+the same output. ``align_round`` aligns every frame of a live round to its
+reference frame and warps the ground truth along (``AlignedRound``).
 """
 
 from lcd.align.pipeline import align, warp_mask
+from lcd.align.rounds import AlignedRound, align_round
 from lcd.align.types import METHODS, AlignConfig, Alignment
 
-__all__ = ["warp_mask", "METHODS", "AlignConfig", "Alignment", "align"]
+__all__ = ["warp_mask", "METHODS", "AlignConfig", "AlignedRound", "Alignment", "align", "align_round"]

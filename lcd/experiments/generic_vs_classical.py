@@ -22,10 +22,11 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from lcd.align import align_round
 from lcd.detect.config import detector_config
 from lcd.detect.generic import generic_detector
 from lcd.detect.train import predict
-from lcd.evaluate import align_round, classical_scores, detector_scores
+from lcd.evaluate import classical_scores, detector_scores
 from lcd.experiments.datasets import dataset_name
 from lcd.lifelong.config import lifelong_config
 from lcd.priors import generic_bank

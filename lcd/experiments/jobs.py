@@ -25,13 +25,14 @@ from typing import Any
 
 import numpy as np
 
+from lcd.align import AlignedRound, align_round
 from lcd.data.types import Dataset
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import DetectorConfig, config_hash
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.generic import GENERIC_SYNTH, generic_detector
 from lcd.detect.train import predict
-from lcd.evaluate import AlignedRound, align_round, score_probabilities
+from lcd.evaluate import score_probabilities
 from lcd.experiments.plots import Figure4Column
 from lcd.experiments.supervised import SupervisedConfig, labelled_pairs, train_supervised
 from lcd.lifelong import (

@@ -2,7 +2,7 @@
 
 For dataset ``XX-g`` the labelled round is ``group{3-g}`` of the same
 workspace (the dataset's ``retrain`` round), aligned to the reference frames
-with :func:`lcd.evaluate.align_round`, which carries the ground truth and the
+with :func:`lcd.align.align_round`, which carries the ground truth and the
 valid pixels along. The robot could not do this (it has no labels); the
 method bounds what the adaptation could reach with perfect labels.
 
@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
+from lcd.align import AlignedRound
 from lcd.data.pairs import PairBatch
 from lcd.detect.config import DetectorConfig
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.train import Sampler, retrain_decoder, train_generation1
-from lcd.evaluate import AlignedRound
 from lcd.priors.types import ObjectPrior
 from lcd.seeding import child_rng, child_seed
 from lcd.synth import SynthConfig, make_sampler

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from lcd.align import AlignedRound, align_round
 from lcd.data.pairs import PairBatch
 from lcd.data.types import Dataset
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.ref_cache import RefFeatureCache
 from lcd.detect.train import predict
-from lcd.evaluate import AlignedRound, align_round, score_probabilities
+from lcd.evaluate import score_probabilities
 from lcd.metrics import Scores
 
 __all__ = ["RoundScorer"]

@@ -7,11 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lcd.align import AlignedRound
 from lcd.candidates import Candidate, CandidateTruth, candidate_truth, extract_candidates
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.ref_cache import RefFeatureCache
 from lcd.detect.train import predict
-from lcd.evaluate import AlignedRound
 from lcd.lifelong.config import LifelongConfig
 from lcd.priors.types import ObjectPrior
 

@@ -22,13 +22,13 @@ from typing import Any
 
 import numpy as np
 
+from lcd.align import AlignedRound
 from lcd.candidates import CandidateTruth
 from lcd.data.types import Dataset
 from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
 from lcd.detect.config import config_hash, detector_config
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.generic import GENERIC_SYNTH, generic_detector
-from lcd.evaluate import AlignedRound
 from lcd.faults import fault_point
 from lcd.kb import DetectedEntry, KnowledgeBase, PriorEntry, ReferenceEntry
 from lcd.lifelong.config import LifelongConfig

@@ -2,8 +2,9 @@ import cv2
 import numpy as np
 import pytest
 
+from lcd.align import align_round
 from lcd.data.types import CameraIntrinsics, Frame, Round
-from lcd.evaluate import align_round, classical_scores, score_masks
+from lcd.evaluate import classical_scores, score_masks
 
 K = CameraIntrinsics(50.0, 50.0, 31.5, 23.5, 64, 48)
 

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
+from lcd.align import AlignedRound
 from lcd.data.pairs import PairBatch
 from lcd.detect.generic import GENERIC_SYNTH
-from lcd.evaluate import AlignedRound
 from lcd.experiments.supervised import SupervisedConfig, labelled_pairs, mixed_sampler, train_supervised
 
 
