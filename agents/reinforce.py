@@ -17,7 +17,7 @@ and the sidecar ``DIR/model.json``. The loop, in plain sight in :func:`learn`:
 sample an episode (:func:`sample_episode`), replay it ``samples_per_seed``
 times, weigh each step's log-probability by its advantage (:class:`Baseline`,
 :func:`group_losses`), step Adam every ``episodes_per_update`` episodes,
-evaluate and checkpoint (:func:`periodic`).
+evaluate and checkpoint (:func:`agents.common.training.periodic`).
 Logged keys (SB3's logger: CSV, TensorBoard): ``charts/`` (episode return,
 validation and test F-score), ``train/`` (loss, entropy, admit probability,
 baseline), ``eval/`` (mean return on the held-out seeds), ``time/``.
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,10 +35,9 @@ from tqdm.auto import tqdm
 
 from agents.common import flags
 from agents.common.args import CommonArgs, TrainResult, make_logger
-from agents.common.envs import eval_env, train_env
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
-from agents.common.sidecar import start_clock, write_sidecar
+from agents.common.training import Progress, log_charts, periodic, train_scorer
 
 
 @dataclass(frozen=True)
@@ -96,19 +94,6 @@ def returns_to_go(rewards: list[float], gamma: float) -> np.ndarray:
     return out
 
 
-def evaluate(agent: ScorerAgent, env: Any, episodes: int) -> float:
-    """Mean return of deterministic episodes (``env`` picks the seeds)."""
-    total = 0.0
-    for _ in range(episodes):
-        obs, _ = env.reset()
-        done = False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(agent.act(obs, deterministic=True))
-            total += float(reward)
-            done = terminated or truncated
-    return total / episodes
-
-
 def sample_episode(
     env: Any, agent: ScorerAgent, args: Args, obs: dict[str, np.ndarray]
 ) -> tuple[Rollout, Any]:
@@ -131,10 +116,7 @@ def sample_episode(
 
 def log_episode(logger: Any, roll: Rollout, info: dict[str, Any]) -> None:
     """``charts/`` (return, validation and test F at the episode's end) and ``train/`` (admit probability, entropy)."""
-    logger.record_mean("charts/episode_return", sum(roll.rewards))
-    for key in ("f_score", "test_f_score"):
-        if key in info:
-            logger.record_mean(f"charts/{'val_' if key == 'f_score' else ''}{key}", float(info[key]))
+    log_charts(logger, sum(roll.rewards), info)
     logger.record_mean("train/admit_prob", float(np.mean(roll.admit_p)))
     logger.record_mean("train/entropy", float(torch.stack(roll.entropies).mean().detach()))
 
@@ -182,35 +164,6 @@ def group_losses(group: list[Rollout], args: Args, baseline: Baseline) -> list[t
     return losses
 
 
-@dataclass
-class Progress:
-    """The loop's counters: steps taken, the next evaluation and checkpoint, the best evaluation, returns."""
-
-    next_eval: int
-    next_ckpt: int
-    steps: int = 0
-    best: float = -np.inf
-    returns: list[float] = field(default_factory=list)
-
-
-def periodic(agent: ScorerAgent, evaluator: Any, args: Args, logger: Any, run: Progress) -> None:
-    """Evaluate on the held-out seeds (the best model kept under OUT/eval) and checkpoint, when they are due."""
-    out = Path(args.out)
-    if evaluator is not None and run.steps >= run.next_eval:
-        score = evaluate(agent, evaluator, len(args.eval_seeds))
-        logger.record("eval/mean_reward", score)
-        logger.dump(run.steps)
-        if score > run.best:
-            run.best = score
-            (out / "eval").mkdir(exist_ok=True)
-            agent.save(out / "eval" / "best_model.pt")
-        run.next_eval += args.eval_freq
-    if args.checkpoint_freq > 0 and run.steps >= run.next_ckpt:
-        (out / "checkpoints").mkdir(exist_ok=True)
-        agent.save(out / "checkpoints" / f"model_{run.steps}_steps.pt")
-        run.next_ckpt += args.checkpoint_freq
-
-
 def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
     """REINFORCE for ``args.timesteps`` steps; the loop's counters (the training episodes' returns among them)."""
     optimizer = torch.optim.Adam(agent.scorer.parameters(), lr=args.learning_rate)
@@ -246,7 +199,7 @@ def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
                 logger.record("time/timesteps", run.steps)
                 logger.dump(run.steps)
                 losses = []
-            periodic(agent, evaluator, args, logger, run)
+            periodic(agent, evaluator, args, args.checkpoint_freq, logger, run)
     finally:
         bar.close()
         logger.close()
@@ -255,31 +208,9 @@ def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
 
 def train(args: Args) -> TrainResult:
     """Train the scorer for ``args.timesteps`` steps; save ``model.pt`` and its sidecar under ``args.out``."""
-    start_clock()
     if args.agent != "reinforce":
         raise ValueError(f"agent {args.agent!r} is not the REINFORCE agent; see agents.ppo")
-    args.check_extras()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    env_id, env_kwargs = args.env_spec()
-    env, evaluator = train_env(env_id, env_kwargs), None
-    if args.eval_freq > 0:
-        evaluator = eval_env(env_id, env_kwargs, list(args.eval_seeds))
-    try:
-        torch.manual_seed(args.seed)
-        k, f = env.observation_space["candidates"].shape  # type: ignore[index]
-        n_state = env.observation_space["state"].shape[0]  # type: ignore[index]
-        agent = ScorerAgent(CandidateScorer(f, n_state, args.hidden), args.seed)
-        run = learn(agent, env, evaluator, args)
-    finally:
-        env.close()
-        if evaluator is not None:
-            evaluator.close()
-    agent.save(out / "model.pt")
-    sidecar = write_sidecar(
-        out, args.record("model.pt", int(k), scorer=agent.scorer.config, episodes=len(run.returns))
-    )
-    return TrainResult(out / "model.pt", sidecar, run.returns)
+    return train_scorer(args, lambda f, n_state: CandidateScorer(f, n_state, args.hidden), learn)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,115 @@
+"""The hand-written training loop's shared parts, for the trainers of a scorer (:mod:`agents.reinforce`,
+:mod:`agents.dvrl`): the run around the loop, periodic evaluation and checkpoints, the episode charts.
+
+:func:`train_scorer` builds the training and evaluation envs, the network
+(seeded by ``args.seed``) and its :class:`~agents.common.scorer.ScorerAgent`,
+runs the algorithm's ``learn`` and saves ``OUT/model.pt`` with its sidecar.
+:func:`periodic` is what SB3's ``EvalCallback`` and ``CheckpointCallback`` do
+for PPO: evaluate on the held-out seeds every ``eval_freq`` steps (the best
+model kept under ``OUT/eval``) and checkpoint every ``checkpoint_freq``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.common.args import CommonArgs, TrainResult
+from agents.common.envs import eval_env, train_env
+from agents.common.networks import CandidateScorer
+from agents.common.scorer import ScorerAgent
+from agents.common.sidecar import start_clock, write_sidecar
+
+
+@dataclass
+class Progress:
+    """The loop's counters: steps taken, the next evaluation and checkpoint, the best evaluation, returns."""
+
+    next_eval: int
+    next_ckpt: int
+    steps: int = 0
+    best: float = -np.inf
+    returns: list[float] = field(default_factory=list)
+
+
+def evaluate(agent: ScorerAgent, env: Any, episodes: int) -> float:
+    """Mean return of deterministic episodes (``env`` picks the seeds)."""
+    total = 0.0
+    for _ in range(episodes):
+        obs, _ = env.reset()
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(agent.act(obs, deterministic=True))
+            total += float(reward)
+            done = terminated or truncated
+    return total / episodes
+
+
+def log_charts(logger: Any, episode_return: float, info: dict[str, Any]) -> None:
+    """``charts/``: the episode's return, and the validation and test F of its last step's ``info``."""
+    logger.record_mean("charts/episode_return", episode_return)
+    for key in ("f_score", "test_f_score"):
+        if key in info:
+            logger.record_mean(f"charts/{'val_' if key == 'f_score' else ''}{key}", float(info[key]))
+
+
+def periodic(
+    agent: ScorerAgent, evaluator: Any, args: CommonArgs, checkpoint_freq: int, logger: Any, run: Progress
+) -> None:
+    """Evaluate on the held-out seeds (the best model kept under OUT/eval) and checkpoint, when they are due."""
+    out = Path(args.out)
+    if evaluator is not None and run.steps >= run.next_eval:
+        score = evaluate(agent, evaluator, len(args.eval_seeds))
+        logger.record("eval/mean_reward", score)
+        logger.dump(run.steps)
+        if score > run.best:
+            run.best = score
+            (out / "eval").mkdir(exist_ok=True)
+            agent.save(out / "eval" / "best_model.pt")
+        run.next_eval += args.eval_freq
+    if checkpoint_freq > 0 and run.steps >= run.next_ckpt:
+        (out / "checkpoints").mkdir(exist_ok=True)
+        agent.save(out / "checkpoints" / f"model_{run.steps}_steps.pt")
+        run.next_ckpt += checkpoint_freq
+
+
+def train_scorer(
+    args: CommonArgs,
+    network: Callable[[int, int], CandidateScorer],
+    learn: Callable[[ScorerAgent, Any, Any, Any], Progress],
+) -> TrainResult:
+    """Train ``network(n_features, n_state)`` with ``learn(agent, env, evaluator, args)``; save it and its sidecar.
+
+    The network is built after ``torch.manual_seed(args.seed)``; ``evaluator``
+    is None when ``args.eval_freq`` is 0. Saves ``OUT/model.pt`` (the
+    ``state_dict``) and ``OUT/model.json`` (its ``scorer`` field: the
+    network's config, from which :meth:`ScorerAgent.load` rebuilds it).
+    """
+    start_clock()
+    args.check_extras()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    env_id, env_kwargs = args.env_spec()
+    env, evaluator = train_env(env_id, env_kwargs), None
+    if args.eval_freq > 0:
+        evaluator = eval_env(env_id, env_kwargs, list(args.eval_seeds))
+    try:
+        torch.manual_seed(args.seed)
+        k, f = env.observation_space["candidates"].shape  # type: ignore[index]
+        n_state = env.observation_space["state"].shape[0]  # type: ignore[index]
+        agent = ScorerAgent(network(f, n_state), args.seed)
+        run = learn(agent, env, evaluator, args)
+    finally:
+        env.close()
+        if evaluator is not None:
+            evaluator.close()
+    agent.save(out / "model.pt")
+    sidecar = write_sidecar(
+        out, args.record("model.pt", int(k), scorer=agent.scorer.config, episodes=len(run.returns))
+    )
+    return TrainResult(out / "model.pt", sidecar, run.returns)
