@@ -1,7 +1,7 @@
 """``lcd train``: which trainer trains an agent, and its flags, the union of every trainer's ``Args``.
 
 Each algorithm is one module with its dataclass of arguments and its
-``train`` (:mod:`agents.ppo`, :mod:`agents.reinforce`, :mod:`agents.imitation`);
+``train`` (:mod:`agents.ppo`, :mod:`agents.reinforce`, :mod:`agents.dvrl`, :mod:`agents.imitation`);
 this module only dispatches to them. ``lcd train --agent NAME ...`` takes a
 flag per field of any trainer's ``Args`` (:mod:`agents.common.flags`) and
 refuses a flag the agent's trainer does not have.
@@ -13,15 +13,21 @@ import argparse
 from types import ModuleType
 from typing import Any
 
-from agents import imitation, ppo, reinforce
+from agents import dvrl, imitation, ppo, reinforce
 from agents.common import flags
 from agents.common.args import TrainResult
 from agents.common.sidecar import LEARNED
 
-TRAINERS: dict[str, ModuleType] = {"PPO": ppo, "MaskablePPO": ppo, "REINFORCE": reinforce, "BC": imitation}
+TRAINERS: dict[str, ModuleType] = {
+    "PPO": ppo,
+    "MaskablePPO": ppo,
+    "REINFORCE": reinforce,
+    "DVRL": dvrl,
+    "BC": imitation,
+}
 """algorithm (``LEARNED[agent][0]``) -> the module that trains it"""
 
-ARGS: tuple[type, ...] = (ppo.Args, reinforce.Args, imitation.Args)
+ARGS: tuple[type, ...] = (ppo.Args, reinforce.Args, dvrl.Args, imitation.Args)
 """every trainer's ``Args``, in the order their flags are listed"""
 
 

@@ -7,6 +7,7 @@
 - ``policies.py``: stable-baselines3's actor-critic with the set network (PPO).
 - ``maskable.py``: the same for sb3-contrib's MaskablePPO (the only module that imports sb3-contrib).
 - ``scorer.py``: the candidate scorer as an acting agent, saved as a ``state_dict``.
+- ``training.py``: the scorer trainers' shared loop (the run around it, periodic evaluation, checkpoints).
 - ``envs.py``: the envs trainers train and evaluate on (seed pool, seed cycle wrappers).
 - ``toy.py``: a toy env with LCD-v0's spaces that steps in microseconds (learning tests).
 - ``args.py``: the arguments every trainer takes (``CommonArgs``), its result, its logger.

@@ -28,7 +28,7 @@ class CommonArgs:
     """What every ``lcd train`` run takes, whatever the algorithm."""
 
     agent: str = "ppo-set"
-    """one of ``LEARNED``: ppo-set, ppo-attn, ppo-mlp, maskable-ppo-set, maskable-ppo-mlp, reinforce, imitation"""
+    """one of ``LEARNED``: ppo-set, ppo-attn, ppo-mlp, maskable-ppo-set, maskable-ppo-mlp, reinforce, dvrl, imitation"""
     timesteps: int = 2048
     """environment steps (drives) to train for"""
     preset: str = "quick"

@@ -1,7 +1,7 @@
 """A saved learned agent, loaded from its folder, model file or sidecar, as an :class:`~agents.common.agent.Agent`.
 
 The sidecar's agent name decides how the model file is read (a sidecar names
-no Python module): a scorer's ``state_dict`` (``reinforce``, ``imitation``:
+no Python module): a scorer's ``state_dict`` (``reinforce``, ``dvrl``, ``imitation``:
 torch only), a PPO model (stable-baselines3) or a MaskablePPO model, the one
 case that imports sb3-contrib. A core install (no ``rl`` extra) therefore
 loads and runs every scorer agent. Actions are deterministic; MaskablePPO
@@ -45,7 +45,7 @@ class LearnedAgent:
         pass
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        if self.policy == "scorer":  # REINFORCE's or imitation's CandidateScorer
+        if self.policy == "scorer":  # REINFORCE's, DVRL's or imitation's CandidateScorer
             return self.model.act(observation, deterministic=True)
         if self.algo == "MaskablePPO":
             if self.env is None:

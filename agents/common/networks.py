@@ -10,8 +10,8 @@
   (:mod:`agents.common.policies`): per-slot admit logits from ``[candidate,
   set summary, state]`` by one shared head, a filter logit and a value latent
   from ``[set summary, state]``.
-- :class:`CandidateScorer`: the lighter per-candidate scorer that REINFORCE
-  and imitation train.
+- :class:`CandidateScorer`: the lighter per-candidate scorer that REINFORCE,
+  DVRL and imitation train (DVRL's with one more input, :func:`marginal`).
 
 Permuting the slots permutes the admit logits and leaves the filter logit and
 the value unchanged; padded slots get the logit :data:`PAD_LOGIT`, so they are
@@ -178,38 +178,64 @@ class SetNetwork(nn.Module):
         return [out_layer(self.admit_head), out_layer(self.filter_head)]
 
 
+def marginal(cand: torch.Tensor, valid: torch.Tensor, column: int) -> torch.Tensor:
+    """(B, K): feature ``column`` of each candidate minus its mean over the drive's valid slots; 0 in padded slots.
+
+    DVRL's "marginal" (Yoon et al. 2020) of a sample is how it stands against
+    the rest; here, how a candidate's detector confidence stands against the
+    rest of its drive, read from the observation alone. Padded slots neither
+    count in the mean nor get a value.
+    """
+    x, m = cand[..., column], valid.to(cand.dtype)  # (B, K)
+    mean = (x * m).sum(dim=-1, keepdim=True) / m.sum(dim=-1, keepdim=True).clamp(min=1.0)
+    return (x - mean) * m
+
+
 class CandidateScorer(nn.Module):
     """The REINFORCE agent's network: admit logit per slot from ``[candidate, state]``, a filter logit.
 
     Each candidate is scored on its own (a DVRL-style data-value estimator,
     Yoon et al. 2020) from standardised inputs (:class:`RunningNorm`) through
     Tanh layers; the filter logit reads the state and the mean candidate
-    embedding. Padded slots get :data:`PAD_LOGIT`. Without the standardisation
+    embedding. Padded slots get :data:`PAD_LOGIT`. With ``marginal`` (a feature
+    column) each candidate also gets :func:`marginal` of that column as one more
+    input (:mod:`agents.dvrl`'s value estimator). Without the standardisation
     and the zero-centred activations, every non-negative input and hidden unit
     acts as a shared bias and REINFORCE drives all scores to "admit all".
     """
 
-    def __init__(self, n_features: int, n_state: int, hidden: int = 64) -> None:
+    def __init__(self, n_features: int, n_state: int, hidden: int = 64, marginal: int | None = None) -> None:
         super().__init__()
-        self.config = {"n_features": n_features, "n_state": n_state, "hidden": hidden}
-        self.cand_norm, self.state_norm = RunningNorm(n_features), RunningNorm(n_state)
-        self.body = mlp([n_features + n_state, hidden, hidden])
+        self.config: dict[str, int] = {"n_features": n_features, "n_state": n_state, "hidden": hidden}
+        if marginal is not None:  # absent from the config otherwise: older sidecars load unchanged
+            self.config["marginal"] = marginal
+        self.marginal_column = marginal
+        n_in = n_features + (marginal is not None)
+        self.cand_norm, self.state_norm = RunningNorm(n_in), RunningNorm(n_state)
+        self.body = mlp([n_in + n_state, hidden, hidden])
         self.admit = nn.Linear(hidden, 1)
         self.filter = mlp([hidden + n_state, hidden, 1], out_act=False)
         for layer in (self.admit, out_layer(self.filter)):
             nn.init.orthogonal_(layer.weight, gain=0.01)  # start near p = 0.5 everywhere
             nn.init.zeros_(layer.bias)
 
+    def inputs(self, cand: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        """The per-candidate input: the features (B, K, F), then the marginal of column ``marginal`` if set."""
+        if self.marginal_column is None:
+            return cand
+        extra = marginal(cand, valid, self.marginal_column).unsqueeze(-1)  # (B, K, 1)
+        return torch.cat([cand, extra], dim=-1)  # (B, K, F + 1)
+
     def update_norms(self, cand: torch.Tensor, valid: torch.Tensor, state: torch.Tensor) -> None:
         """Fold one batch of observations into the input statistics (valid slots only)."""
-        self.cand_norm.update(cand[valid])
+        self.cand_norm.update(self.inputs(cand, valid)[valid])
         self.state_norm.update(state)
 
     def forward(
         self, cand: torch.Tensor, valid: torch.Tensor, state: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, K, F), bool (B, K), (B, S) -> admit logits (B, K), filter logit (B,)."""
-        c, s = self.cand_norm(cand), self.state_norm(state)
+        c, s = self.cand_norm(self.inputs(cand, valid)), self.state_norm(state)
         x = torch.cat([c, s.unsqueeze(1).expand(-1, c.shape[1], -1)], dim=-1)
         h = self.body(x)  # (B, K, H)
         admit = self.admit(h).squeeze(-1)

@@ -1,8 +1,9 @@
 """The candidate scorer as an agent: sampled bits while training, ``p > 0.5`` when deterministic.
 
-REINFORCE (:mod:`agents.reinforce`) and imitation (:mod:`agents.imitation`)
-train the same :class:`~agents.common.networks.CandidateScorer` and save it
-as ``model.pt``, its ``state_dict`` (read back with
+REINFORCE (:mod:`agents.reinforce`), DVRL (:mod:`agents.dvrl`, with the
+marginal input) and imitation (:mod:`agents.imitation`) train the same
+:class:`~agents.common.networks.CandidateScorer` and save it as
+``model.pt``, its ``state_dict`` (read back with
 ``torch.load(weights_only=True)``), the network's sizes in the sidecar's
 ``scorer``. Torch only: loading a scorer needs neither stable-baselines3 nor
 sb3-contrib.

@@ -32,6 +32,7 @@ LEARNED = {  # agent name -> (algorithm, policy)
     "maskable-ppo-set": ("MaskablePPO", "set"),
     "maskable-ppo-mlp": ("MaskablePPO", "mlp"),
     "reinforce": ("REINFORCE", "scorer"),
+    "dvrl": ("DVRL", "scorer"),  # a value estimator over candidates, each drive a bandit (agents.dvrl)
     "imitation": ("BC", "scorer"),  # behaviour cloning of the oracle on the training rooms
 }
 VERSIONED = ("lcd", "numpy", "torch", "gymnasium", "stable-baselines3", "sb3-contrib")

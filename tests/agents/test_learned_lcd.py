@@ -7,7 +7,7 @@ import json
 import pytest
 import torch
 
-from agents import ppo, reinforce
+from agents import dvrl, ppo, reinforce
 from agents.cli import main
 from agents.common.envs import make_env
 from agents.evaluation.episode import run_episode
@@ -64,10 +64,12 @@ def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, ca
 
 
 @pytest.mark.slow  # 20-50 s each (cache warm or not); the PPO test above covers the same machinery
-@pytest.mark.parametrize("agent", ["maskable-ppo-set", "reinforce"])
-def test_maskable_ppo_and_reinforce_train_on_lcd_tiny(gen1_cache, tmp_path, agent):
+@pytest.mark.parametrize("agent", ["maskable-ppo-set", "reinforce", "dvrl"])
+def test_maskable_ppo_reinforce_and_dvrl_train_on_lcd_tiny(gen1_cache, tmp_path, agent):
     if agent == "reinforce":
         res = reinforce.train(lcd_args(reinforce, gen1_cache, str(tmp_path), episodes_per_update=1))
+    elif agent == "dvrl":
+        res = dvrl.train(lcd_args(dvrl, gen1_cache, str(tmp_path), drives_per_update=1))
     else:
         res = ppo.train(lcd_args(ppo, gen1_cache, str(tmp_path), agent=agent, n_steps=4,
                                        batch_size=4, n_epochs=1))  # fmt: skip

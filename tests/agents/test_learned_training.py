@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from agents import ppo, reinforce
+from agents import dvrl, ppo, reinforce
 from agents.cli import build_parser, main
 from agents.common.agent import Agent
 from agents.common.loading import LearnedAgent
@@ -95,10 +95,12 @@ def test_reinforce_learns_the_toy_in_a_quarter_of_ppos_steps(tmp_path):
     assert last > toy_return("all") + 40.0
 
 
-@pytest.mark.parametrize("agent", ["ppo-set", "ppo-mlp", "maskable-ppo-set", "maskable-ppo-mlp", "reinforce"])
+@pytest.mark.parametrize(
+    "agent", ["ppo-set", "ppo-mlp", "maskable-ppo-set", "maskable-ppo-mlp", "reinforce", "dvrl"]
+)
 def test_saved_agent_loads_and_acts(tmp_path, agent):
-    trainer = reinforce if agent == "reinforce" else ppo
-    kwargs = {} if agent == "reinforce" else {"n_steps": 32, "batch_size": 32, "n_epochs": 1}
+    trainer = {"reinforce": reinforce, "dvrl": dvrl}.get(agent, ppo)
+    kwargs = {} if trainer is not ppo else {"n_steps": 32, "batch_size": 32, "n_epochs": 1}
     res = trainer.train(trainer.Args(agent=agent, timesteps=32, out=str(tmp_path), **TOY, **kwargs))
     meta, model_file = read_sidecar(tmp_path)
     assert model_file == res.model and meta["agent"] == agent and meta["max_candidates"] == K

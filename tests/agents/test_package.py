@@ -3,7 +3,7 @@
 - The imports between ``agents`` modules form no cycle, at module level and
   with the imports inside functions.
 - ``agents.common`` imports nothing of ``agents`` outside itself; an algorithm
-  (``ppo``, ``reinforce``, ``imitation``) imports only ``agents.common``; the
+  (``ppo``, ``reinforce``, ``dvrl``, ``imitation``) imports only ``agents.common``; the
   evaluation harness imports no trainer, not even inside a function.
 
 The size limits of every package are checked by ``tests/test_sizes.py``.
@@ -16,7 +16,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = ROOT / "agents"
-ALGORITHMS = ("agents.ppo", "agents.reinforce", "agents.imitation")
+ALGORITHMS = ("agents.ppo", "agents.reinforce", "agents.dvrl", "agents.imitation")
 TRAINERS = (*ALGORITHMS, "agents.trainers")
 
 
@@ -92,6 +92,7 @@ def test_the_module_level_import_graph_of_agents_is_acyclic():
     assert graph["agents.trainers"] >= {
         "agents.ppo",
         "agents.reinforce",
+        "agents.dvrl",
         "agents.imitation",
     }  # the graph is read
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph) or [])
