@@ -1,39 +1,45 @@
 """Where a comparison's episodes run: in this process, a local process pool, or Ray.
 
-Every backend runs the same function, :func:`run_episode_spec`, on one
-(agent, dataset, seed) episode with a fixed torch and OpenCV thread count, so the same
+Each backend is an executor of the experiment harness (:mod:`lcd.experiments.harness`,
+:func:`executor`) and runs the same work, :class:`Episodes` (:func:`run_episode_spec`),
+on one (agent, dataset, seed) episode with a fixed torch and OpenCV thread count, so the same
 seeds give the same numbers on every backend (the generation-1 cache key holds
 the thread count too). Results come back to the driver, which writes each one
 as it arrives (:mod:`agents.evaluation.compare`): an interrupted comparison resumes.
 
-- ``inprocess``: one episode after the other; episodes of one (dataset, seed)
+- ``inprocess`` (:class:`SharedEnvs`): one episode after the other; episodes of one (dataset, seed)
   and env settings share one env, so its drives are simulated once.
+- ``pool`` (the harness's :class:`~lcd.experiments.harness.ProcessPool`): ``workers`` processes of a
+  ``forkserver`` pool on this machine (forked children of a process that ran torch hang in their first
+  torch call).
+- ``ray`` (:class:`RayTasks`): one Ray task per episode with ``num_cpus=threads``, at most
+  ``workers`` of them in flight; ``address`` joins a running cluster (``ray start --head`` on one machine, ``--address``
+  on the others; every node needs this project installed), else a local Ray
+  instance with ``workers * threads`` CPUs is started and stopped again.
 
 An agent may bring env settings of its own (``noise-floor``'s retraining
 seed, :func:`agents.baselines.episode_env_kwargs`); they are merged into the
 comparison's for its episodes on every backend.
-- ``pool``: ``workers`` processes of a ``forkserver`` pool on this machine
-  (forked children of a process that ran torch hang in their first torch call).
-- ``ray``: one Ray task per episode with ``num_cpus=threads``, at most
-  ``workers`` of them in flight; ``address`` joins a running cluster (``ray start --head`` on one machine, ``--address``
-  on the others; every node needs this project installed), else a local Ray
-  instance with ``workers * threads`` CPUs is started and stopped again.
 """
 
 from __future__ import annotations
 
-import multiprocessing
+import json
 import os
-from collections.abc import Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
-__all__ = ["BACKENDS", "Backend", "run_episode_spec", "warm_generation1"]
+from lcd.experiments.harness import Executor, ProcessPool
+
+__all__ = ["BACKENDS", "Backend", "Episodes", "RayTasks", "SharedEnvs", "executor", "run_episode_spec",
+           "warm_generation1"]  # fmt: skip
 
 BACKENDS = ("inprocess", "pool", "ray")
 
 Spec = tuple[str, str, int]  # (agent, dataset, seed)
+U = TypeVar("U", bound=Hashable)
+Record = dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -118,68 +124,96 @@ def run_episode_spec(spec: Spec, env_kwargs: dict[str, Any], threads: int) -> di
         env.close()
 
 
-def _inprocess(
-    specs: Sequence[Spec], env_kwargs: dict[str, Any], threads: int
-) -> Iterator[tuple[Spec, dict]]:
-    import json
+@dataclass(frozen=True)
+class Episodes:
+    """A comparison's work: an (agent, dataset, seed) -> its record, in a fresh env (:func:`run_episode_spec`)."""
 
-    from agents.baselines import episode_env_kwargs
+    env_kwargs: dict[str, Any]
+    threads: int
 
-    _set_threads(threads)
-    groups: dict[tuple[str, int, str], list[Spec]] = {}  # one env per (dataset, seed, env settings)
-    for spec in specs:
-        key = json.dumps(episode_env_kwargs(spec[0], env_kwargs), sort_keys=True, default=str)
-        groups.setdefault((spec[1], spec[2], key), []).append(spec)
-    for (dataset, seed, _), group in groups.items():
-        env = _make_env(dataset, episode_env_kwargs(group[0][0], env_kwargs))
+    def __call__(self, spec: Spec) -> dict[str, Any]:
+        return run_episode_spec(spec, self.env_kwargs, self.threads)
+
+
+@dataclass(frozen=True)
+class SharedEnvs:
+    """The in-process executor of :class:`Episodes`: episodes of one (dataset, seed, env settings) share one env.
+
+    The groups run in the order of their first episode; the drives of a group are simulated once.
+    """
+
+    name: str = "inprocess"
+
+    def __call__(self, work: Callable[[U], Record], units: Sequence[U]) -> Iterator[tuple[U, Record]]:
+        from agents.baselines import episode_env_kwargs
+
+        if not isinstance(work, Episodes):
+            raise TypeError(f"SharedEnvs runs a comparison's Episodes, not {work!r}")
+        env_kwargs, threads = work.env_kwargs, work.threads
+        _set_threads(threads)
+        groups: dict[tuple[str, int, str], list[Any]] = {}  # one env per (dataset, seed, env settings)
+        specs: Sequence[Any] = units  # (agent, dataset, seed)
+        for spec in specs:
+            key = json.dumps(episode_env_kwargs(spec[0], env_kwargs), sort_keys=True, default=str)
+            groups.setdefault((spec[1], spec[2], key), []).append(spec)
+        for (dataset, seed, _), group in groups.items():
+            env = _make_env(dataset, episode_env_kwargs(group[0][0], env_kwargs))
+            try:
+                for spec in group:
+                    yield spec, {**_episode(env, spec[0], seed), "threads": threads}
+            finally:
+                env.close()
+
+
+def _apply(work: Callable[[U], Record], unit: U) -> Record:
+    return work(unit)
+
+
+@dataclass(frozen=True)
+class RayTasks:
+    """One Ray task per unit with ``num_cpus=threads``, at most ``workers`` in flight; ``address``: see above."""
+
+    workers: int
+    threads: int
+    address: str | None = None
+    name: str = "ray"
+
+    def __call__(self, work: Callable[[U], Record], units: Sequence[U]) -> Iterator[tuple[U, Record]]:
         try:
-            for spec in group:
-                yield spec, {**_episode(env, spec[0], seed), "threads": threads}
-        finally:
-            env.close()
-
-
-def _pool(specs: Sequence[Spec], env_kwargs: dict[str, Any], b: Backend) -> Iterator[tuple[Spec, dict]]:
-    ctx = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=b.workers, mp_context=ctx) as pool:
-        pending = {pool.submit(run_episode_spec, s, env_kwargs, b.threads): s for s in specs}
-        try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield pending.pop(fut), fut.result()
-        finally:
-            for fut in pending:
-                fut.cancel()
-
-
-def _ray(specs: Sequence[Spec], env_kwargs: dict[str, Any], b: Backend) -> Iterator[tuple[Spec, dict]]:
-    try:
-        import ray
-    except ImportError:
-        raise ImportError("the ray backend needs Ray: pip install 'lcd[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        if b.address is None:
-            ray.init(num_cpus=b.workers * b.threads, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=b.address, log_to_driver=False)
-    try:
-        task = ray.remote(num_cpus=b.threads, max_retries=0)(run_episode_spec)
-        queue = list(specs)
-        pending: dict[ray.ObjectRef[dict], Spec] = {}
-        while queue or pending:
-            while queue and len(pending) < b.workers:  # at most `workers` episodes in flight
-                spec = queue.pop(0)
-                pending[task.remote(spec, env_kwargs, b.threads)] = spec
-            (ref,), _ = ray.wait(list(pending), num_returns=1)
-            spec = pending.pop(ref)
-            yield spec, ray.get(ref)
-    finally:
-        for ref in pending:  # interrupted: what is still queued or running is not wanted any more
-            ray.cancel(ref, force=True)
+            import ray
+        except ImportError:
+            raise ImportError("the ray backend needs Ray: pip install 'lcd[ray]'") from None
+        started = not ray.is_initialized()
         if started:
-            ray.shutdown()
+            if self.address is None:
+                ray.init(num_cpus=self.workers * self.threads, include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(address=self.address, log_to_driver=False)
+        pending: dict[ray.ObjectRef[Record], U] = {}
+        try:
+            task: Any = ray.remote(num_cpus=self.threads, max_retries=0)(_apply)
+            queue = list(units)
+            while queue or pending:
+                while queue and len(pending) < self.workers:  # at most `workers` units in flight
+                    unit = queue.pop(0)
+                    pending[task.remote(work, unit)] = unit
+                (ref,), _ = ray.wait(list(pending), num_returns=1)
+                unit = pending.pop(ref)
+                yield unit, ray.get(ref)
+        finally:
+            for ref in pending:  # interrupted: what is still queued or running is not wanted any more
+                ray.cancel(ref, force=True)
+            if started:
+                ray.shutdown()
+
+
+def executor(backend: Backend) -> Executor:
+    """The harness executor of ``backend``: :class:`SharedEnvs`, a forkserver :class:`ProcessPool` or Ray tasks."""
+    if backend.name == "pool":
+        return ProcessPool(backend.workers, "forkserver")
+    if backend.name == "ray":
+        return RayTasks(backend.workers, backend.threads, backend.address)
+    return SharedEnvs()
 
 
 def warm_generation1(specs: Sequence[Spec], env_kwargs: dict[str, Any], progress: bool = True) -> int:
@@ -208,15 +242,3 @@ def warm_generation1(specs: Sequence[Spec], env_kwargs: dict[str, Any], progress
         finally:
             env.close()
     return len(rooms)
-
-
-def run_backend(
-    specs: Sequence[Spec], env_kwargs: dict[str, Any], backend: Backend
-) -> Iterator[tuple[Spec, dict[str, Any]]]:
-    """(spec, record) of every episode in ``specs``, in the order they finish."""
-    if backend.name == "pool":
-        yield from _pool(specs, env_kwargs, backend)
-    elif backend.name == "ray":
-        yield from _ray(specs, env_kwargs, backend)
-    else:
-        yield from _inprocess(specs, env_kwargs, backend.threads)

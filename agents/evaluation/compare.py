@@ -3,7 +3,8 @@
 Agents are baseline names (``agents.baselines``) or saved models (a path,
 :func:`agents.evaluation.load.load_agent`); a saved model is refused on the episode
 seeds it trained on. Every (agent, dataset, seed) episode is persisted as JSON under
-``OUT/episodes/<agent>/<dataset>/seed<k>.json`` as soon as it ends, so an
+``OUT/episodes/<agent>/<dataset>/seed<k>.json`` as soon as it ends (the experiment
+harness, :mod:`lcd.experiments.harness`), so an
 interrupted comparison resumes where it stopped and a second invocation only
 reads. Each record carries its provenance (env settings, threads, the learned
 model's file hashes); a record whose provenance differs from the current run's
@@ -23,11 +24,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
-from agents.evaluation.backends import Backend, run_backend, warm_generation1
+from agents.evaluation.backends import Backend, Episodes, executor, warm_generation1
 from agents.evaluation.stats import EXACT_MAX, compare_to_reference
-from lcd.atomic import write_text_atomic
+from lcd.experiments.harness import RecordStore, write_record
 
 
 @dataclass(frozen=True)
@@ -80,26 +80,6 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
     return json.loads(json.dumps(prov))  # JSON-native, as a record read back holds it
 
 
-def _check_provenance(path: Path, rec: dict[str, Any], want: dict[str, Any]) -> bool:
-    """True when ``rec`` carries ``want``; False when it carries none (an older record); ValueError else."""
-    got = rec.get("provenance")
-    if got is None:
-        return False
-    if got != want:
-        keys = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
-        diff = "; ".join(f"{k}: recorded {got.get(k)!r}, now {want.get(k)!r}" for k in keys)
-        raise ValueError(
-            f"{path}: this episode was recorded under other settings ({diff}); "
-            f"delete it to rerun, or write the comparison to another --out"
-        )
-    return True
-
-
-def _write_json(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, json.dumps(data, indent=1))
-
-
 def run_specs(
     specs: Sequence[EpisodeSpec],
     out: Path,
@@ -109,8 +89,8 @@ def run_specs(
 ) -> list[dict[str, Any]]:
     """Run (or read back) every episode in ``specs`` on ``backend`` (default in-process); their JSON records.
 
-    Each record is written as soon as its episode ends, so an interrupted call
-    resumes where it stopped; a learned agent is refused on its own training
+    Each record is written as soon as its episode ends (:mod:`lcd.experiments.harness`), so an
+    interrupted call resumes where it stopped; a learned agent is refused on its own training
     seeds before any work starts.
     """
     from agents.common.sidecar import model_for_seed
@@ -119,42 +99,28 @@ def run_specs(
     for spec in specs:  # refuse a learned agent on its own training seeds before any work
         if Path(spec.agent).exists():
             model_for_seed(spec.agent, spec.seed, workspace=spec.workspace)
-    records: dict[EpisodeSpec, dict[str, Any]] = {}
-    provs = {spec: provenance(spec, env_kwargs, backend.threads) for spec in specs}
-    todo, unproven = [], []
-    for spec in specs:
-        path = spec.path(out)
-        if path.exists():
-            try:
-                rec = json.loads(path.read_text())
-            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-                raise ValueError(
-                    f"{path}: not a readable episode record ({exc}); delete it to rerun"
-                ) from None
-            if not _check_provenance(path, rec, provs[spec]):
-                unproven.append(path)
-            records[spec] = rec
-        else:
-            todo.append(spec)
+    units = [(s.agent, s.dataset, s.seed) for s in specs]
+    provs = {u: provenance(EpisodeSpec(*u), env_kwargs, backend.threads) for u in units}
+    store: RecordStore[tuple[str, str, int]] = RecordStore(
+        lambda u: EpisodeSpec(*u).path(out), provs.__getitem__, key="provenance", require=False,
+        noun="episode", hint="delete it to rerun, or write the comparison to another --out",
+    )  # fmt: skip
+    records, todo = store.split(units)
+    unproven = [EpisodeSpec(*u).path(out) for u, rec in records.items() if rec.get("provenance") is None]
     if unproven:
         warnings.warn(
             f"{len(unproven)} episode records under {out} carry no provenance (written by an older lcd, "
             f"e.g. {unproven[0]}): read as they are, not checked against the current settings",
             stacklevel=2,
         )
-    plain = [(s.agent, s.dataset, s.seed) for s in todo]
-    if plain and backend.name != "inprocess" and backend.workers > 1 and env_kwargs.get("cache_dir"):
-        warm_generation1(plain, env_kwargs, progress)  # rooms trained one at a time, here
-    bar = tqdm(total=len(todo), desc=f"episodes ({backend.name})", disable=not progress)
-    for (agent, dataset, seed), rec in run_backend(plain, env_kwargs, backend):
-        spec = EpisodeSpec(agent, dataset, seed)
-        rec = {**rec, "provenance": provs[spec]}
-        _write_json(spec.path(out), rec)
-        records[spec] = rec
-        bar.set_postfix_str(f"{agent} {dataset} seed {seed}")
-        bar.update()
-    bar.close()
-    return [records[s] for s in specs]
+    if todo and backend.name != "inprocess" and backend.workers > 1 and env_kwargs.get("cache_dir"):
+        warm_generation1(todo, env_kwargs, progress)  # rooms trained one at a time, here
+    runs = store.run(todo, Episodes(env_kwargs, backend.threads), executor(backend),
+                     progress=f"episodes ({backend.name})" if progress else None,
+                     label=lambda u: f"{u[0]} {u[1]} seed {u[2]}")  # fmt: skip
+    for unit, rec in runs:
+        records[unit] = rec
+    return [records[u] for u in units]
 
 
 def _sample_std(values: Sequence[float]) -> float:
@@ -281,7 +247,7 @@ def write_outputs(records: Sequence[dict[str, Any]], summary: dict[str, Any], ou
     files = {"episodes_json": out / "episodes.json", "episodes_csv": out / "episodes.csv",
              "summary": out / "summary.json", "table": out / "table.md", "bars": out / "bars.png",
              "generations": out / "generations.png"}  # fmt: skip
-    _write_json(files["episodes_json"], list(records))
+    write_record(files["episodes_json"], list(records))
     with open(files["episodes_csv"], "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["agent", "dataset", "seed", "initial_val_f", "final_val_f", "return", "test_precision",
@@ -292,7 +258,7 @@ def write_outputs(records: Sequence[dict[str, Any]], summary: dict[str, Any], ou
                         r["return"], r["test"]["precision"], r["test"]["recall"], r["test"]["f_score"],
                         sum(s["admitted"] for s in r["steps"]), np.mean(reals) if reals else "",
                         r["test"].get("average_precision", "")])  # fmt: skip
-    _write_json(files["summary"], summary)
+    write_record(files["summary"], summary)
     files["table"].write_text(table_markdown(summary) + "\n")
     bar_plot(summary, files["bars"])
     generations_plot(records, files["generations"])

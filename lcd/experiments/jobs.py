@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -33,6 +32,7 @@ from lcd.detect.cscd import CSCDNet
 from lcd.detect.generic import GENERIC_SYNTH, generic_detector
 from lcd.detect.train import predict
 from lcd.evaluate import score_probabilities
+from lcd.experiments.harness import RecordStore, write_record
 from lcd.experiments.plots import Figure4Column
 from lcd.experiments.supervised import SupervisedConfig, labelled_pairs, train_supervised
 from lcd.lifelong import (
@@ -51,27 +51,22 @@ TIMING_FILE = "paper_timing.json"  # inside a LifelongRun directory: seconds per
 
 
 # -- persistence ----------------------------------------------------------------------------------
-def write_json(path: Path, data: Any) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
-
-
 def stored_result(
     folder: Path, identity: dict[str, Any], compute: Callable[[Path], dict[str, Any]]
 ) -> tuple[dict[str, Any], bool]:
-    """(``compute(folder)``, False) stored as ``folder/result.json``, or (the stored one, True)."""
-    path = folder / "result.json"
-    identity = json.loads(json.dumps(identity))  # tuples as JSON lists, as stored
-    if path.exists():
-        stored = json.loads(path.read_text())
-        if stored.get("identity") != identity:
-            diff = sorted(k for k in identity if stored.get("identity", {}).get(k) != identity[k])
-            raise ValueError(f"{folder} holds another result (differs in {diff}); use a new --out")
+    """(``compute(folder)``, False) stored as ``folder/result.json``, or (the stored one, True).
+
+    A stored result of another identity is refused naming the keys that differ
+    (:class:`lcd.experiments.harness.RecordStore`).
+    """
+    store: RecordStore[Path] = RecordStore(lambda f: f / "result.json", lambda _: identity, noun="result",
+                                           hint="the folder holds another result: use a new --out")  # fmt: skip
+    stored = store.read(folder)
+    if stored is not None:
         return stored["result"], True
     folder.mkdir(parents=True, exist_ok=True)
     result = compute(folder)
-    write_json(path, {"identity": identity, "result": result})
+    store.write(folder, {"identity": json.loads(json.dumps(identity)), "result": result})
     return result, False
 
 
@@ -196,7 +191,7 @@ def lifelong_rows(job: Job, method: str, rounds: list[str]) -> list[dict[str, An
             run.run(POLICIES[method], rounds[:k])
             timing["seconds"][str(k + 1)] = round(time.perf_counter() - t0, 2)
             fresh.add(k + 1)
-            write_json(timing_path, timing)
+            write_record(timing_path, timing)
         results: list[GenerationResult] = run.results[1 : len(rounds) + 1]
     return [
         job.row(

@@ -27,20 +27,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
-from multiprocessing import get_context
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lcd.experiments.datasets import parse_datasets
+from lcd.experiments.harness import ProcessPool, RecordStore
 from lcd.lifelong import (
     FIXED_POLICIES,
     RENAMED,
@@ -133,8 +132,8 @@ def _commit() -> str:
         return "unknown"
 
 
-def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknown") -> dict[str, Any]:
-    """Run (or resume) one episode and write its record; returns the record.
+def episode_record(ep: Episode, out: Path, cache: str | None, commit: str = "unknown") -> dict[str, Any]:
+    """Run (or resume) one episode in ``out/runs/<name>``; its record.
 
     ``commit``: the code's commit when the measurement started (workers import it then).
     """
@@ -172,12 +171,24 @@ def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknow
         "commit": commit,
         "command": _command(),
     }
-    path = out / "records" / f"{ep.name}.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(record, indent=1))
-    os.replace(tmp, path)
     return record
+
+
+def run_episode(ep: Episode, out: Path, cache: str | None, commit: str = "unknown") -> dict[str, Any]:
+    """Run (or resume) one episode and write its record (``out/records/<name>.json``); returns the record."""
+    return _store(out).write(ep, episode_record(ep, out, cache, commit))
+
+
+def _store(out: Path) -> RecordStore[Episode]:
+    """The records of ``out``: one an episode, found under its name or the one its policy had (``RENAMED``)."""
+
+    def path(ep: Episode) -> Path:
+        return out / "records" / f"{ep.name}.json"
+
+    def aliases(ep: Episode) -> list[Path]:
+        return [path(replace(ep, policy=old)) for old, new in RENAMED.items() if new == ep.policy]
+
+    return RecordStore(path, aliases=aliases, noun="episode")
 
 
 def _parse_variant(spec: str) -> tuple[str, dict[str, Any]]:
@@ -213,8 +224,7 @@ def _records(out: Path) -> list[dict[str, Any]]:
 
 def _done(out: Path, ep: Episode) -> bool:
     """Whether ``ep``'s record exists, under its name or the one its policy had before (``RENAMED``)."""
-    names = [ep.policy, *(old for old, new in RENAMED.items() if new == ep.policy)]
-    return any((out / "records" / f"{replace(ep, policy=n).name}.json").exists() for n in names)
+    return _store(out).find(ep) is not None
 
 
 def summary(out: Path) -> str:
@@ -349,14 +359,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                    args.validation_drives)
            for kind, group in parse_datasets(args.datasets) for s in args.seeds.split(",")
            for v, ov in variants.items() for pol in policies]  # fmt: skip
-    todo = [e for e in eps if not _done(args.out, e)]
+    store = _store(args.out)
+    todo = store.split(eps)[1]
     print(f"{len(eps)} episodes, {len(todo)} to run", flush=True)
-    with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
-        n, commit = len(todo), _commit()
-        for rec in pool.map(run_episode, todo, [args.out] * n, [args.cache] * n, [commit] * n):
-            last = rec["generations"][-1]
-            print(f"{rec['episode']}: test F {100 * last['test']['f_score']:.1f} "
-                  f"AP {100 * last['test']['average_precision']:.1f} ({rec['seconds']:.0f} s)", flush=True)  # fmt: skip
+    work = partial(episode_record, out=args.out, cache=args.cache, commit=_commit())
+    for _, rec in store.run(todo, work, ProcessPool(args.jobs, "spawn")):  # each record written as it ends
+        last = rec["generations"][-1]
+        print(f"{rec['episode']}: test F {100 * last['test']['f_score']:.1f} "
+              f"AP {100 * last['test']['average_precision']:.1f} ({rec['seconds']:.0f} s)", flush=True)  # fmt: skip
     print(summary(args.out))
     return 0
 

@@ -193,11 +193,14 @@ def test_compare_runs_persists_and_resumes(cache, tmp_path, monkeypatch):
     assert floor["initial"] == paper["initial"]  # generation 1 is shared; the retraining streams are not
     assert floor["steps"][-1]["f_score"] != paper["steps"][-1]["f_score"] or floor["test"] != paper["test"]
 
-    def nothing_to_run(plain, *args):
-        assert not plain, plain
-        return iter(())
+    def nothing_to_run(backend):
+        def run(work, units):
+            assert not units, units
+            return iter(())
 
-    monkeypatch.setattr(compare_mod, "run_backend", nothing_to_run)
+        return run
+
+    monkeypatch.setattr(compare_mod, "executor", nothing_to_run)
     again = run_specs(specs, tmp_path, {**kw, "cache_dir": "elsewhere"}, progress=False)  # read back
     assert again == first
     summary = summarise(first)

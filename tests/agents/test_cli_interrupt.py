@@ -34,17 +34,17 @@ def records(out: Path) -> dict[str, bytes]:
 def test_ctrl_c_in_lcd_compare_exits_130_and_the_rerun_reads_the_finished_episodes_back(
     tmp_path, gen1_cache, capsys, monkeypatch
 ):
-    import agents.evaluation.compare as compare_module
+    import lcd.experiments.harness as harness
 
-    out, write = tmp_path / "cmp", compare_module._write_json
+    out, write = tmp_path / "cmp", harness.write_record
 
     def save_then_ctrl_c(path: Path, data: object) -> None:
         write(path, data)
         if (out / "episodes") in path.parents:  # Ctrl-C lands right after the first episode is saved
-            monkeypatch.setattr(compare_module, "_write_json", write)
+            monkeypatch.setattr(harness, "write_record", write)
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(compare_module, "_write_json", save_then_ctrl_c)
+    monkeypatch.setattr(harness, "write_record", save_then_ctrl_c)
     rc = main(compare_args(out, gen1_cache))
     saved = records(out)
     err = capsys.readouterr().err
