@@ -48,8 +48,10 @@ learned-agents: $(STAMP)
 	done
 
 # The habits CI holds the code to, before the tests: ruff's lint and format, and mypy on the packages.
+# Two test processes (pytest-xdist), each file's tests in one of them (its module fixtures built once).
+TEST_WORKERS ?= 2
 test: lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
