@@ -25,29 +25,30 @@ def read_protocol_records(folder: Path) -> list[dict[str, Any]]:
         missing = [k for k in ("dataset", "seed", "variant", "policy", "generations") if k not in rec]
         if missing:
             raise ValueError(f"{path}: not a protocol record (no {', '.join(missing)})")
-        records.append({**rec, "_path": str(path)})
-    check_one_generation1(records)
-    return [{k: v for k, v in rec.items() if k != "_path"} for rec in records]
+        records.append(rec)
+    check_one_generation1(records, paths)
+    return records
 
 
-def check_one_generation1(records: list[dict[str, Any]]) -> None:
+def check_one_generation1(records: list[dict[str, Any]], paths: list[Path]) -> None:
     """Every record of one room and seed (a cluster: its two datasets share generation 1) names the same
-    generation-1 weights (``gen1_sha256``), else ValueError naming two records that differ.
+    generation-1 weights (``gen1_sha256``), else ValueError naming the two files (``paths``, one per
+    record) that differ.
 
     The contrasts pair a cluster's episodes on the detector they all start from; weights trained on
     another CPU kind (AVX2 and AVX-512 round differently) or by other code would pair unlike with unlike.
     """
-    first: dict[tuple[Any, Any], dict[str, Any]] = {}
-    for rec in records:
+    first: dict[tuple[Any, Any], tuple[dict[str, Any], Path]] = {}
+    for rec, path in zip(records, paths, strict=True):
         sha = rec.get("gen1_sha256")
         if not sha:
             continue
         key = (rec.get("workspace") or str(rec["dataset"]).split("-")[0], rec["seed"])
-        seen = first.setdefault(key, rec)
+        seen, seen_path = first.setdefault(key, (rec, path))
         if seen["gen1_sha256"] != sha:
             raise ValueError(
-                f"room {key[0]} seed {key[1]}: {Path(seen.get('_path', '?')).name} and "
-                f"{Path(rec.get('_path', '?')).name} start from different generation-1 weights "
+                f"room {key[0]} seed {key[1]}: {seen_path.name} and "
+                f"{path.name} start from different generation-1 weights "
                 f"({seen['gen1_sha256'][:12]} vs {sha[:12]}); a cluster's episodes must share theirs "
                 "(one CPU kind, one code version): rerun the cluster's episodes together"
             )

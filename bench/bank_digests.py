@@ -20,9 +20,10 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import sys
 import time
 from collections.abc import Sequence
+
+from sim_digests import write_or_check  # the sibling script's write/check (bench/ is on sys.path)
 
 from lcd.lifelong.config import lifelong_config
 from lcd.priors.bank import generic_bank
@@ -68,17 +69,7 @@ def main() -> None:
     t0 = time.perf_counter()
     now = digests()
     print(f"{len(now)} banks in {time.perf_counter() - t0:.1f} s")
-    if args.write:
-        with open(args.write, "w") as f:
-            json.dump(now, f, indent=1, sort_keys=True)
-        return
-    with open(args.check) as f:
-        before = json.load(f)
-    differ = sorted(k for k in before if before[k] != now.get(k))
-    if differ:
-        print(f"{len(differ)} of {len(before)} banks differ: {', '.join(differ)}")
-        sys.exit(1)
-    print(f"all {len(before)} banks bit-identical")
+    write_or_check(now, args.write, args.check, "banks")
 
 
 if __name__ == "__main__":

@@ -65,17 +65,23 @@ def main() -> None:
     t0 = time.perf_counter()
     now = digests(args.reverse)
     print(f"{len(now)} rounds in {time.perf_counter() - t0:.1f} s")
-    if args.write:
-        with open(args.write, "w") as f:
+    write_or_check(now, args.write, args.check, "rounds")
+
+
+def write_or_check(now: dict[str, str], write: str | None, check: str | None, noun: str) -> None:
+    """Write ``now`` to ``write``, or compare it with the digests in ``check`` (exit 1 on a difference)."""
+    if write:
+        with open(write, "w") as f:
             json.dump(now, f, indent=1, sort_keys=True)
         return
-    with open(args.check) as f:
+    assert check is not None
+    with open(check) as f:
         before = json.load(f)
     differ = sorted(k for k in before if before[k] != now.get(k))
     if differ:
-        print(f"{len(differ)} of {len(before)} rounds differ: {', '.join(differ)}")
+        print(f"{len(differ)} of {len(before)} {noun} differ: {', '.join(differ)}")
         sys.exit(1)
-    print(f"all {len(before)} rounds bit-identical")
+    print(f"all {len(before)} {noun} bit-identical")
 
 
 if __name__ == "__main__":

@@ -139,6 +139,10 @@ class RecordStore(Generic[U]):
                 f"{path}: not a readable {self.noun} record (not a JSON object); delete it to rerun"
             )
         got = record.get(self.key)
+        if got is not None and not isinstance(got, dict):
+            raise ValueError(
+                f"{path}: not a readable {self.noun} record ({self.key!r} is not a JSON object); delete it to rerun"
+            )
         if self.identity is not None and (got is not None or self.require):
             self.check(path, got or {}, self.identity(unit))
         return record

@@ -78,6 +78,11 @@ def test_a_record_made_under_other_settings_is_refused_naming_the_keys_that_diff
     lenient = store(tmp_path, identity=lambda n: settings, require=False)
     assert lenient.split([2]) == ({2: square(2)}, [])  # read as it is: the caller may warn
     assert differing_keys({"a": 1, "b": 2}, {"a": 1, "c": 3}) == ["b", "c"]
+    (tmp_path / "records" / "unit3.json").write_text(json.dumps({**square(3), "identity": [1]}))
+    with pytest.raises(
+        ValueError, match=r"unit3\.json: not a readable unit record \('identity' is not a JSON"
+    ):
+        s.split([3])
 
 
 @pytest.mark.parametrize("start_method", ["spawn", "forkserver"])
