@@ -34,7 +34,7 @@ from tqdm.auto import tqdm
 
 from agents.common import flags
 from agents.common.args import CommonArgs, TrainResult, make_logger
-from agents.common.envs import make_env
+from agents.common.envs import GEN1, add_gen1, make_env, room_key
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
 from agents.common.sidecar import start_clock, write_sidecar
@@ -91,25 +91,33 @@ def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
             for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
 
 
-def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray, np.ndarray]:
+Collected = tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray, np.ndarray, dict[str, str]]
+
+
+def collect(args: Args) -> Collected:
     """Observations of the training drives, the oracle's admission of each (valid slots), their seeds and
-    workspace kinds."""
+    workspace kinds, and the generation-1 digest of every room reset (by ``"<seed>/<kind>"``: the sidecar's
+    ``gen1_sha256``)."""
     env_id, env_kwargs = args.env_spec()
     env = make_env(env_id, {k: v for k, v in env_kwargs.items() if k != "seed_pool"})
     observations: list[dict[str, np.ndarray]] = []
     labels: list[np.ndarray] = []
     seeds: list[int] = []
     kinds: list[str] = []
+    gen1: dict[str, str] = {}
     plan = episodes(args)
     drives = args.rounds or 1
     bar = tqdm(total=min(args.timesteps, len(plan) * drives), desc="imitation: drives",
                disable=not args.progress_bar)  # fmt: skip
     try:
         for seed, options in plan:
-            obs, _ = env.reset(seed=seed, options=options)
+            if len(observations) >= args.timesteps:
+                break
+            obs, info = env.reset(seed=seed, options=options)
+            add_gen1(gen1, room_key(env), info[GEN1])
             for i in range(drives):
                 if len(observations) >= args.timesteps:
-                    return observations, labels, np.array(seeds), np.array(kinds)
+                    break
                 truth = target_labels(env, args.target) & (obs["valid"] > 0.5)
                 observations.append(obs)
                 labels.append(truth)
@@ -121,7 +129,7 @@ def collect(args: Args) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], 
     finally:
         bar.close()
         env.close()
-    return observations, labels, np.array(seeds), np.array(kinds)
+    return observations, labels, np.array(seeds), np.array(kinds), dict(sorted(gen1.items()))
 
 
 Drives = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]  # candidates, valid, state, labels
@@ -208,20 +216,21 @@ def train(args: Args) -> TrainResult:
     args.check_extras()
     Path(args.out).mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
-    observations, labels, groups, kinds = collect(args)
+    observations, labels, groups, kinds, gen1 = collect(args)
     if not observations:
         raise ValueError("imitation: no training drives collected (timesteps or train_seeds empty?)")
     if not args.leave_one_kind_out:
-        return _fit_and_save(args, observations, labels, groups)
+        return _fit_and_save(args, observations, labels, groups, gen1)
     if len(observations) < len(episodes(args)) * (args.rounds or 1):
         raise ValueError(f"leave_one_kind_out: timesteps {args.timesteps} cut the collection short; raise it")
-    return fit_folds(args, observations, labels, groups, kinds)[-1]
+    return fit_folds(args, observations, labels, groups, kinds, gen1)[-1]
 
 
 def fit_folds(args: Args, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray], groups: np.ndarray,
-              kinds: np.ndarray) -> list[TrainResult]:  # fmt: skip
+              kinds: np.ndarray, gen1: dict[str, str] | None = None) -> list[TrainResult]:  # fmt: skip
     """One fold per kind of ``args``' workspace pool, fitted on the drives of the other kinds and saved under
-    ``args.out/<kind>/`` with the sidecar of the run that trains it alone (``--workspace`` the other kinds)."""
+    ``args.out/<kind>/`` with the sidecar of the run that trains it alone (``--workspace`` the other kinds; its
+    ``gen1_sha256`` the rooms of ``gen1`` of those kinds)."""
     pool = args.train_workspaces()
     results = []
     for held in pool:
@@ -229,15 +238,14 @@ def fit_folds(args: Args, observations: list[dict[str, np.ndarray]], labels: lis
         fold = dataclasses.replace(args, workspace=",".join(k for k in pool if k != held),
                                    out=str(Path(args.out) / held), leave_one_kind_out=False)  # fmt: skip
         Path(fold.out).mkdir(parents=True, exist_ok=True)
-        results.append(
-            _fit_and_save(fold, [observations[i] for i in keep], [labels[i] for i in keep], groups[keep])
-        )
+        rooms = None if gen1 is None else {r: d for r, d in gen1.items() if r.split("/", 1)[1] != held}
+        results.append(_fit_and_save(fold, [observations[i] for i in keep], [labels[i] for i in keep],
+                                     groups[keep], rooms))  # fmt: skip
     return results
 
 
-def _fit_and_save(
-    args: Args, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray], groups: np.ndarray
-) -> TrainResult:
+def _fit_and_save(args: Args, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray],
+                  groups: np.ndarray, gen1: dict[str, str] | None = None) -> TrainResult:  # fmt: skip
     """Fit the scorer to ``observations``' labels (epochs chosen by leaving a seed out); save it and its sidecar."""
     out = Path(args.out)
     k, f = observations[0]["candidates"].shape
@@ -255,9 +263,10 @@ def _fit_and_save(
     agent.save(out / "model.pt")
     n_valid = sum(int((o["valid"] > 0.5).sum()) for o in observations)
     real = sum(int(lab.sum()) for lab in labels) / max(n_valid, 1)
-    sidecar = write_sidecar(out, args.record("model.pt", int(k), scorer=scorer.config, drives=len(observations),
-                                             candidates=n_valid, real_share=real, final_loss=losses[-1],
-                                             epochs_selected=epochs, held_out_loss=held_curve))  # fmt: skip
+    sidecar = write_sidecar(out, args.record("model.pt", int(k), gen1_sha256=gen1, scorer=scorer.config,
+                                             drives=len(observations), candidates=n_valid, real_share=real,
+                                             final_loss=losses[-1], epochs_selected=epochs,
+                                             held_out_loss=held_curve))  # fmt: skip
     return TrainResult(out / "model.pt", sidecar, [])
 
 

@@ -30,9 +30,9 @@ from torch import nn
 
 from agents.common import flags
 from agents.common.args import CommonArgs, TrainResult
-from agents.common.envs import eval_env, train_env
+from agents.common.envs import eval_env, gen1_digests, train_env
 from agents.common.policies import SetPolicy
-from agents.common.sidecar import LEARNED, start_clock, write_sidecar
+from agents.common.sidecar import LEARNED, TOY_ID, start_clock, write_sidecar
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 AGENTS = tuple(name for name, (algo, _) in LEARNED.items() if algo in ("PPO", "MaskablePPO"))
@@ -148,11 +148,12 @@ def train(args: Args) -> TrainResult:
         model.learn(args.timesteps, callback=callbacks(args), tb_log_name=args.agent,
                     progress_bar=args.progress_bar)  # fmt: skip
         model.save(out / "model.zip")
+        gen1 = None if env_id == TOY_ID else gen1_digests(model.get_env())  # SB3's VecEnv around env
         returns = [float(r) for r in env.get_episode_rewards()]
         k = int(np.prod(env.observation_space["candidates"].shape[:1]))  # type: ignore[index]
     finally:
         env.close()
-    sidecar = write_sidecar(out, args.record("model.zip", k, episodes=len(returns)))
+    sidecar = write_sidecar(out, args.record("model.zip", k, gen1_sha256=gen1, episodes=len(returns)))
     return TrainResult(out / "model.zip", sidecar, returns)
 
 

@@ -124,7 +124,11 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     (share of admitted candidates overlapping real change: analysis only,
     None when nothing was admitted), ``filtered``, ``generic_kept``,
     ``kb_reference``, ``kb_prior``, ``kb_detected``, ``dataset``,
-    ``workspace``, ``seed``. No timings (they would break determinism checks).
+    ``workspace``, ``seed``. At reset only, ``gen1_sha256``: the identity of
+    the episode's generation-1 detector (``lcd.detect.checkpoint.state_digest``
+    of its weights, what the lifelong protocol's records call ``gen1_sha256``;
+    one room, one digest, whether trained or read from the cache). No timings
+    (they would break determinism checks).
 
     ## Arguments
 
@@ -286,7 +290,7 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._observe()
         info = self._base_info()
         info.update(scores_info(first.validation))
-        info.update(generation=first.generation, round=None)
+        info.update(generation=first.generation, round=None, gen1_sha256=self._run.gen1_sha256)
         info.update(candidates=info["next_candidates"], truncated=info["next_truncated"])
         return self._observation(), info
 

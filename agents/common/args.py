@@ -149,8 +149,14 @@ class CommonArgs:
                 parts += [flag, str(value)]
         return shlex.join(parts)
 
-    def record(self, model_file: str, max_candidates: int, **extra: Any) -> dict[str, Any]:
-        """The sidecar's fields of this run (see :func:`agents.common.sidecar.write_sidecar`)."""
+    def record(
+        self, model_file: str, max_candidates: int, *, gen1_sha256: dict[str, str] | None = None, **extra: Any
+    ) -> dict[str, Any]:
+        """The sidecar's fields of this run (see :func:`agents.common.sidecar.write_sidecar`).
+
+        ``gen1_sha256``: the generation-1 digest of every room trained in, by ``"<seed>/<workspace kind>"``
+        (:func:`agents.common.envs.gen1_digests`); None on the toy, which has no detector.
+        """
         env_id, env_kwargs = self.env_spec()
         algo, policy = LEARNED[self.agent]
         return {
@@ -163,6 +169,7 @@ class CommonArgs:
             "max_candidates": max_candidates,
             "train_seeds": None if env_id == TOY_ID else list(self.train_seeds),
             "train_workspaces": None if env_id == TOY_ID else list(self.train_workspaces()),
+            "gen1_sha256": None if env_id == TOY_ID else gen1_sha256,
             "eval_seeds": list(self.eval_seeds),
             "timesteps": self.timesteps,
             "seed": self.seed,

@@ -3,8 +3,10 @@
 A training run writes ``OUT/model.zip`` (stable-baselines3) or ``OUT/model.pt``
 (a scorer's ``state_dict``) and ``OUT/model.json``, the sidecar: the agent
 name, the exact command, the env id and kwargs, the episode seeds it trained
-on (``train_seeds``: the env's ``seed_pool``) and evaluated on, timesteps and
-library versions. A sidecar names no Python module: a model is loaded by its
+on (``train_seeds``: the env's ``seed_pool``) and evaluated on, the identity of
+every training room's generation-1 detector (``gen1_sha256``, by
+``"<seed>/<workspace kind>"``; null on the toy), timesteps and library
+versions. A sidecar names no Python module: a model is loaded by its
 agent name (:mod:`agents.common.loading`). A folder of such runs is a
 cross-fitted set of folds (:func:`fold_models`, :func:`model_for_seed`);
 :func:`check_held_out` is how a comparison refuses a model's training seeds.

@@ -20,10 +20,10 @@ import numpy as np
 import torch
 
 from agents.common.args import CommonArgs, TrainResult
-from agents.common.envs import eval_env, train_env
+from agents.common.envs import eval_env, gen1_digests, train_env
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
-from agents.common.sidecar import start_clock, write_sidecar
+from agents.common.sidecar import TOY_ID, start_clock, write_sidecar
 
 
 @dataclass
@@ -88,7 +88,8 @@ def train_scorer(
     The network is built after ``torch.manual_seed(args.seed)``; ``evaluator``
     is None when ``args.eval_freq`` is 0. Saves ``OUT/model.pt`` (the
     ``state_dict``) and ``OUT/model.json`` (its ``scorer`` field: the
-    network's config, from which :meth:`ScorerAgent.load` rebuilds it).
+    network's config, from which :meth:`ScorerAgent.load` rebuilds it; its
+    ``gen1_sha256``: the training rooms' generation-1 digests, None on the toy).
     """
     start_clock()
     args.check_extras()
@@ -104,12 +105,12 @@ def train_scorer(
         n_state = env.observation_space["state"].shape[0]  # type: ignore[index]
         agent = ScorerAgent(network(f, n_state), args.seed)
         run = learn(agent, env, evaluator, args)
+        gen1 = None if env_id == TOY_ID else gen1_digests(env)
     finally:
         env.close()
         if evaluator is not None:
             evaluator.close()
     agent.save(out / "model.pt")
-    sidecar = write_sidecar(
-        out, args.record("model.pt", int(k), scorer=agent.scorer.config, episodes=len(run.returns))
-    )
+    sidecar = write_sidecar(out, args.record("model.pt", int(k), gen1_sha256=gen1, scorer=agent.scorer.config,
+                                             episodes=len(run.returns)))  # fmt: skip
     return TrainResult(out / "model.pt", sidecar, run.returns)

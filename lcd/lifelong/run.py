@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,7 @@ import numpy as np
 from lcd.align import AlignedRound
 from lcd.candidates import CandidateTruth
 from lcd.data.types import Dataset
-from lcd.detect.checkpoint import load_checkpoint, save_checkpoint
+from lcd.detect.checkpoint import load_checkpoint, save_checkpoint, state_digest
 from lcd.detect.config import config_hash, detector_config
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.generic import GENERIC_SYNTH, generic_detector
@@ -134,6 +135,13 @@ class LifelongRun:
     def rounds_done(self) -> list[str]:
         """The drives learnt from so far, in order."""
         return [g.note["round"] for g in self.kb.generations() if g.note.get("round")]
+
+    @cached_property
+    def gen1_sha256(self) -> str:
+        """The generation-1 detector's identity: ``state_digest`` of its weights, as the lifelong protocol's
+        records have it (``lcd.experiments.protocol``, ``gen1_sha256``). Computed once per run, when first
+        asked: from the model in memory while it is generation 1, else from checkpoint 1."""
+        return state_digest(_generation1_model(self).state_dict())
 
     @property
     def frame_shape(self) -> tuple[int, int]:
@@ -322,3 +330,11 @@ class LifelongRun:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _generation1_model(run: LifelongRun) -> CSCDNet:
+    """``run``'s detector 1: the model in memory while the run is at generation 1, else checkpoint 1."""
+    if run.generation == 1:
+        return run.model
+    model, _, _ = load_checkpoint(run.checkpoint_path(1), expected_config=run.det_cfg)
+    return model

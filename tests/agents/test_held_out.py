@@ -25,6 +25,7 @@ def toy_model(tmp_path_factory):
 def test_the_toy_sidecar_names_neither_an_lcd_id_nor_training_seeds(toy_model):
     meta = json.loads((toy_model / "model.json").read_text())
     assert meta["env_id"] == "toy" and meta["train_seeds"] is None
+    assert meta["gen1_sha256"] is None  # no detector, no generation 1
 
 
 @pytest.mark.parametrize("seed", [None, 0, 9])

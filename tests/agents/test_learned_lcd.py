@@ -43,6 +43,9 @@ def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, ca
         and meta["eval_seeds"] == [EVAL_SEED]
     )
     assert meta["env_kwargs"]["lifelong"] == FAST and meta["env_kwargs"]["seed_pool"] == [0, 1]
+    # the rooms reset (the episode's and SB3's reset after it), found under Monitor through the VecEnv
+    assert meta["gen1_sha256"] and set(meta["gen1_sha256"]) <= {"0/living_room", "1/living_room"}
+    assert all(len(d) == 64 for d in meta["gen1_sha256"].values())
     assert len(res.episode_returns) == 1  # 2 steps of a 2-drive episode
     assert (tmp_path / "eval" / "evaluations.npz").is_file()
     assert [p.name for p in (tmp_path / "checkpoints").iterdir()] == ["model_2_steps.zip"]
@@ -74,6 +77,7 @@ def test_maskable_ppo_reinforce_and_dvrl_train_on_lcd_tiny(gen1_cache, tmp_path,
         res = ppo.train(lcd_args(ppo, gen1_cache, str(tmp_path), agent=agent, n_steps=4,
                                        batch_size=4, n_epochs=1))  # fmt: skip
     meta = json.loads(res.sidecar.read_text())
+    assert meta["gen1_sha256"] and set(meta["gen1_sha256"]) <= {"0/living_room", "1/living_room"}
     env = make_env(meta["env_id"], {**meta["env_kwargs"], "seed_pool": None})
     try:
         ep = run_episode(env, load_agent(str(tmp_path), env), EVAL_SEED)
@@ -117,10 +121,32 @@ def test_imitation_on_lcd_tiny_collects_one_drive_per_room_and_names_what_it_lac
                                 progress_bar=False, tensorboard=False)  # fmt: skip
     assert imitation.episodes(args) == [(s, {"workspace": "living_room", "test_group": g})
                                               for s in (0, 1) for g in (1, 2)]  # fmt: skip
-    observations, labels, seeds, kinds = imitation.collect(args)
+    observations, labels, seeds, kinds, _ = imitation.collect(args)
     assert len(observations) == 4 and all(lab.shape == (64,) for lab in labels)
     assert seeds.tolist() == [0, 0, 1, 1] and kinds.tolist() == ["living_room"] * 4
     assert all(not lab[o["valid"] < 0.5].any() for o, lab in zip(observations, labels))
     with pytest.raises(ValueError, match="needs real and false candidates"):
         imitation.train(args)
     assert not (tmp_path / "model.pt").exists()
+
+
+def test_an_imitation_sidecar_names_the_generation_1_of_exactly_the_rooms_visited(gen1_cache, tmp_path):
+    """LCD-Tiny-v1, oracle-touch (the tiny detector's candidates touch real objects): training seed 5 is never
+    reached (4 drives: seeds 0 and 1, both groups), so the sidecar names rooms 0 and 1 with their digests."""
+    from agents import imitation
+    from lcd.detect.checkpoint import load_checkpoint, state_digest
+
+    args = imitation.Args(preset="tiny", protocol="v1", workspace="living_room", train_seeds=(0, 1, 5),
+                          eval_seeds=(EVAL_SEED,), lifelong=FAST, cache_dir=gen1_cache, out=str(tmp_path), rounds=1,
+                          timesteps=4, target="oracle-touch", epochs=20, progress_bar=False, tensorboard=False)  # fmt: skip
+    meta = json.loads(imitation.train(args).sidecar.read_text())
+    assert meta["train_seeds"] == [0, 1, 5] and meta["drives"] == 4
+    env, want = make_env("LCD-Tiny-v1", {**meta["env_kwargs"], "seed_pool": None}), {}
+    try:
+        for seed in (0, 1):
+            env.reset(seed=seed, options={"test_group": 1})
+            gen1, _, _ = load_checkpoint(env.unwrapped.run.checkpoint_path(1))
+            want[f"{seed}/living_room"] = state_digest(gen1.state_dict())
+    finally:
+        env.close()
+    assert meta["gen1_sha256"] == want and len(set(want.values())) == 2

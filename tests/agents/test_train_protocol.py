@@ -68,11 +68,14 @@ def test_leave_one_kind_out_fits_each_fold_as_its_own_run_would(tmp_path):
     args = imitation.Args(protocol="v1", workspace="CS,LR,CR", train_seeds=(0, 1), eval_seeds=(2,), epochs=5,
                           leave_one_kind_out=True, out=str(tmp_path / "set"), progress_bar=False,
                           tensorboard=False)  # fmt: skip
-    results = imitation.fit_folds(args, observations, labels, np.array(seeds), np.array(kinds))
+    gen1 = {f"{s}/{k}": f"{i:064x}" for i, (s, k) in enumerate(zip(seeds, kinds))}  # a digest per room
+    results = imitation.fit_folds(args, observations, labels, np.array(seeds), np.array(kinds), gen1)
     assert [r.model.parent.name for r in results] == kinds_all
     for held, res in zip(kinds_all, results):
         meta = json.loads(res.sidecar.read_text())
         assert meta["train_workspaces"] == [k for k in kinds_all if k != held] and meta["drives"] == 4
+        assert meta["gen1_sha256"] == {r: d for r, d in gen1.items() if r.split("/")[1] != held}
+        assert len(meta["gen1_sha256"]) == 4  # 2 seeds x the fold's 2 kinds
         assert "--no-leave-one-kind-out" in meta["command"]
         alone = imitation.Args(**{**vars(args), "workspace": ",".join(meta["train_workspaces"]),
                                   "leave_one_kind_out": False, "out": str(tmp_path / f"alone-{held}")})  # fmt: skip

@@ -12,6 +12,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+from lcd.detect.checkpoint import load_checkpoint, state_digest
 from lcd_env import LifelongChangeDetectionEnv
 from lcd_env.env import LIFELONG_V1
 
@@ -60,6 +61,21 @@ def test_v1_passes_the_gymnasium_checker(v1_kwargs):
     env = gym.make("LCD-Tiny-v1", **{**v1_kwargs, "rounds": 1})  # one drive: the checker resets often
     gym_check_env(env.unwrapped)
     env.close()
+
+
+def test_reset_info_names_the_generation_1_detector_by_its_digest(v1_kwargs):
+    """``gen1_sha256`` is the protocol records' digest of the episode's generation 1 (state_digest of checkpoint
+    1); the room's next reset (the other group, its generation 1 from the cache) names the same one."""
+    env = gym.make("LCD-Tiny-v1", **{**v1_kwargs, "rounds": 1})
+    try:
+        _, info = env.reset(seed=0, options={"test_group": 1})
+        gen1, _, _ = load_checkpoint(env.unwrapped.run.checkpoint_path(1))
+        assert info["gen1_sha256"] == state_digest(gen1.state_dict())
+        _, again = env.reset(seed=0, options={"test_group": 2})
+        assert env.unwrapped.gen1_cached and again["gen1_sha256"] == info["gen1_sha256"]
+        assert again["dataset"] != info["dataset"]  # another episode of the room (LR-2, not LR-1)
+    finally:
+        env.close()
 
 
 # sb3's checker: the same class, spaces and calls as LCD-Tiny-v0's, which test_env.py::test_sb3_check_env
