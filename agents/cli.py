@@ -186,6 +186,12 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--episode-threads", type=int, default=1,
                       help="torch threads of each episode (the numbers depend on it, not on the backend)")  # fmt: skip
     cmp_.add_argument("--address", default=None, help="Ray cluster to join (default: start one locally)")
+    cmp_.add_argument("--score", default=None, choices=("f_score", "average_precision"),
+                      help="the test score of the table and the paired tests (default: f_score at v0, the "
+                      "paper's; average_precision at v1, the benchmark's primary); the other is reported beside")  # fmt: skip
+    cmp_.add_argument("--control", default=None, metavar="NAME",
+                      help="an agent of --agents (e.g. oracle-touch): add the share of its gap over paper "
+                      "that each learned agent closes, with a paired bootstrap 95 %% interval")  # fmt: skip
     cmp_.set_defaults(func=commands.cmd_compare)
 
 

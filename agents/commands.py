@@ -211,6 +211,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise UsageError("--agents needs at least one agent")
     for name in agents:
         check_agent("--agents", name)
+    if args.control is not None and (args.control not in agents or args.control == "paper"):
+        raise UsageError(
+            f"--control {args.control!r} must be one of --agents other than paper: {', '.join(agents)}"
+        )
+    if args.control is not None and "paper" not in agents:
+        raise UsageError("--control needs paper in --agents: the gap is the control's over paper")
     datasets = [
         f"{WORKSPACE_CODES[k]}-{g}" for k, g in flag_value("--datasets", parse_datasets, args.datasets)
     ]
@@ -231,7 +237,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = Path(args.out)
     backend = flag_value("--backend", Backend, args.backend, args.workers, args.episode_threads, args.address)
     records = run_specs(specs, out, env_kwargs, progress=not args.quiet, backend=backend)
-    summary = summarise(records, reference="paper")
+    summary = summarise(records, reference="paper", score=args.score, control=args.control)
     files = write_outputs(records, summary, out)
     print(Path(files["table"]).read_text())
     print(f"episodes: {files['episodes_csv']}; plot: {files['bars']}")

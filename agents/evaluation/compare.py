@@ -163,17 +163,29 @@ def _agent_row(
 
 
 def summarise(
-    records: Sequence[dict[str, Any]], reference: str = "paper", score: str = "f_score"
+    records: Sequence[dict[str, Any]],
+    reference: str = "paper",
+    score: str | None = None,
+    control: str | None = None,
 ) -> dict[str, Any]:
     """Per (agent, dataset): the test score's mean and sample std over seeds; per agent: its mean and the tests.
 
-    Against ``reference`` (when it ran), per agent: over (dataset, seed) pairs
-    the mean difference and the wins; over clusters (room x seed,
-    :mod:`agents.evaluation.stats`) the mean difference, its paired bootstrap 95 %
-    interval (BCa), the sign-flip p and the Holm-adjusted p over the agents
-    compared. Reads any episode record that has agent, dataset, seed and
+    ``score`` is a key of the records' ``test``; by default the protocol's
+    (:func:`agents.evaluation.learned.default_score`: ``f_score`` at v0,
+    ``average_precision`` at v1, read from the records). Against ``reference``
+    (when it ran), per agent: over (dataset, seed) pairs the mean difference
+    and the wins; over clusters (room x seed, :mod:`agents.evaluation.stats`)
+    the mean difference, its paired bootstrap 95 % interval (BCa), the
+    sign-flip p and the Holm-adjusted p (over the learned agents, the controls
+    apart, when a learned agent ran; else over every agent compared). Then
+    :func:`agents.evaluation.learned.extend` adds the other score, the
+    per-kind gains, the admissions and, with ``control``, the gap share.
+    Reads any episode record that has agent, dataset, seed and
     ``test[score]``, whatever lcd wrote it.
     """
+    from agents.evaluation import learned
+
+    score = score or learned.default_score(learned.protocol_of(records))
     scores = episode_scores(records, score)
     agents, datasets = list(scores), list(dict.fromkeys(r["dataset"] for r in records))
     cells: dict[str, dict[str, tuple[float, float, int]]] = {}
@@ -181,38 +193,50 @@ def summarise(
     for a in agents:
         cells[a], overall[a] = _agent_row(scores[a], datasets)
     if reference in scores:
-        for a, res in compare_to_reference(scores, reference).items():
+        families = learned.families(records, reference) or None
+        for a, res in compare_to_reference(scores, reference, families=families).items():
             keys = [k for k in scores[a] if k in scores[reference]]
             diff = np.array([scores[a][k] - scores[reference][k] for k in keys])
             overall[a].update(diff_vs_reference=float(diff.mean()) if len(diff) else math.nan,
                               wins=int((diff > 0).sum()), pairs=len(diff), clusters=res.clusters,
                               cluster_diff=res.mean, ci95_low=res.ci_low, ci95_high=res.ci_high,
                               p_cluster=res.p, p_holm=res.p_holm)  # fmt: skip
-    return {"agents": agents, "datasets": datasets, "cells": cells, "overall": overall, "reference": reference,
-            "score": score}  # fmt: skip
+    summary = {"agents": agents, "datasets": datasets, "cells": cells, "overall": overall, "reference": reference,
+               "score": score}  # fmt: skip
+    learned.extend(summary, records, scores, control)
+    return summary
 
 
-def _num(value: float, fmt: str) -> str:
+def _num(value: float | None, fmt: str) -> str:
     return "-" if value is None or math.isnan(value) else format(value, fmt)
 
 
 def _tests_markdown(summary: dict[str, Any]) -> list[str]:
-    """The paired tests' table: one row per agent compared with the reference."""
+    """The paired tests' table: one row per agent compared with the reference; the other score beside."""
+    from agents.evaluation.learned import SCORES, holm_phrase
+
     ref, overall = summary["reference"], summary["overall"]
     tests = [(a, overall[a]) for a in summary["agents"] if "clusters" in overall[a]]
     if not tests:
         return []
     family = sum(not math.isnan(o["p_cluster"]) for _, o in tests)
+    other = summary.get("other_score")
+    short = SCORES.get(other or "", other)
+    beside = f"; `{other}` beside (its mean difference and Holm p)" if other else ""
     lines = ["", f"Paired against `{ref}` over clusters (room x seed; the two datasets of a room and seed "
              "averaged first): mean difference, paired bootstrap 95 % interval (BCa), two-sided sign-flip p "
-             f"(exact up to {EXACT_MAX} clusters) and Holm's adjusted p over the {family} agents; wins over "
-             "(dataset, seed) pairs:", "",
-             "| agent | clusters | mean difference | 95 % interval | p | p (Holm) | wins |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+             f"(exact up to {EXACT_MAX} clusters) and {holm_phrase(summary, family)}; wins over "
+             f"(dataset, seed) pairs{beside}:", "",
+             "| agent | clusters | mean difference | 95 % interval | p | p (Holm) | wins |"
+             + (f" {short} difference | {short} p (Holm) |" if other else ""),
+             "|---|---|---|---|---|---|---|" + ("---|---|" if other else "")]  # fmt: skip
     for a, o in tests:
         ci = f"[{_num(o['ci95_low'], '+.2f')}, {_num(o['ci95_high'], '+.2f')}]"
-        lines.append(f"| {a} | {o['clusters']} | {_num(o['cluster_diff'], '+.2f')} | {ci} | "
-                     f"{_num(o['p_cluster'], '.3f')} | {_num(o['p_holm'], '.3f')} | {o['wins']}/{o['pairs']} |")  # fmt: skip
+        row = (f"| {a} | {o['clusters']} | {_num(o['cluster_diff'], '+.2f')} | {ci} | "
+               f"{_num(o['p_cluster'], '.3f')} | {_num(o['p_holm'], '.3f')} | {o['wins']}/{o['pairs']} |")  # fmt: skip
+        if other:
+            row += f" {_num(o.get('other_diff'), '+.2f')} | {_num(o.get('other_p_holm'), '.3f')} |"
+        lines.append(row)
     return lines
 
 
@@ -235,11 +259,15 @@ def table_markdown(summary: dict[str, Any]) -> str:
     score = summary.get("score", "f_score")
     if score != "f_score":
         lines[0:0] = [f"Test score: `{score}`", ""]
-    return "\n".join(lines + _tests_markdown(summary))
+    from agents.evaluation.learned import markdown
+
+    return "\n".join(lines + _tests_markdown(summary) + markdown(summary))
 
 
 def write_outputs(records: Sequence[dict[str, Any]], summary: dict[str, Any], out: Path) -> dict[str, Path]:
-    """episodes.json, episodes.csv, summary.json, table.md, the bar plot and the F-over-generations plot.
+    """episodes.json, episodes.csv, summary.json, table.md, the bar and F-over-generations plots, admissions.png.
+
+    ``admissions.png`` (admission precision and recall per generation) only when the summary holds them.
 
     ``test_ap`` in the CSV is the test drive's pixel average precision, empty in records without it.
     """
@@ -262,6 +290,10 @@ def write_outputs(records: Sequence[dict[str, Any]], summary: dict[str, Any], ou
     files["table"].write_text(table_markdown(summary) + "\n")
     bar_plot(summary, files["bars"])
     generations_plot(records, files["generations"])
+    if summary.get("admissions"):
+        from agents.evaluation.admissions import admissions_plot
+
+        files["admissions"] = admissions_plot(summary["admissions"], out / "admissions.png")
     return files
 
 

@@ -70,12 +70,18 @@ def report(
     out: Path,
     to: Path | None = None,
     reference: str = "paper",
-    score: str = "f_score",
+    score: str | None = None,
     agents: Sequence[str] | None = None,
+    control: str | None = None,
 ) -> dict[str, Path]:
-    """Summarise the records under ``out`` and write the outputs to ``to`` (default ``out``); their paths."""
+    """Summarise the records under ``out`` and write the outputs to ``to`` (default ``out``); their paths.
+
+    ``score`` defaults to the records' protocol's (F at v0, pixel AP at v1);
+    ``control`` adds the gap share (:mod:`agents.evaluation.learned`).
+    """
     records = read_records(out, reference, agents)
-    return write_outputs(records, summarise(records, reference=reference, score=score), Path(to or out))
+    summary = summarise(records, reference=reference, score=score, control=control)
+    return write_outputs(records, summary, Path(to or out))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -87,8 +93,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("out", type=Path, help="the comparison folder (holds episodes/)")
     p.add_argument("--to", type=Path, default=None, help="write the outputs here instead of OUT")
     p.add_argument("--reference", default="paper", help="the agent every other is paired against")
-    p.add_argument("--score", default="f_score", help="the test score tabulated and tested (a key of 'test')")
+    p.add_argument(
+        "--score",
+        default=None,
+        help="the test score tabulated and tested (a key of 'test'; default: "
+        "f_score for LCD-v0 records, the paper's; average_precision for LCD-v1's, the benchmark's primary)",
+    )
     p.add_argument("--agents", default=None, help="comma-separated agents to keep, in table order")
+    p.add_argument(
+        "--control",
+        default=None,
+        metavar="NAME",
+        help="an agent (e.g. oracle-touch): add the share of its gap over the reference that each "
+        "learned agent closes",
+    )
     return p
 
 
@@ -96,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     agents = [a.strip() for a in args.agents.split(",") if a.strip()] if args.agents else None
     try:
-        files = report(args.out, args.to, args.reference, args.score, agents)
+        files = report(args.out, args.to, args.reference, args.score, agents, args.control)
     except (OSError, ValueError) as exc:  # a runtime failure (1); argparse's usage errors are 2
         print(f"agents.evaluation.report: error: {exc}", file=sys.stderr)
         return 1

@@ -15,6 +15,8 @@ the clusters are the units of every test here.
   over clusters, BCa by default (bias-corrected and accelerated, Efron and
   Tibshirani 1993, 14.3), percentile on request.
 - :func:`compare_to_reference`: all of them for every agent against one reference.
+- :func:`gap_share`: the share of a control's gain over the reference that
+  an agent's gain is, with its paired bootstrap interval over clusters.
 """
 
 from __future__ import annotations
@@ -27,11 +29,13 @@ import numpy as np
 
 __all__ = [
     "EXACT_MAX",
+    "GapShare",
     "PairedResult",
     "bootstrap_ci",
     "cluster_differences",
     "cluster_of",
     "compare_to_reference",
+    "gap_share",
     "holm",
     "sign_flip_p",
 ]
@@ -121,13 +125,15 @@ def holm(p_values: Sequence[float]) -> list[float]:
     return out.tolist()
 
 
-def _bca_levels(d: np.ndarray, boot: np.ndarray, alpha: float) -> np.ndarray | None:
-    """BCa's percentile levels of the two ends; None where they are undefined (a degenerate bootstrap)."""
+def _bca_levels(theta: float, boot: np.ndarray, jack: np.ndarray, alpha: float) -> np.ndarray | None:
+    """BCa's percentile levels of the two ends; None where they are undefined (a degenerate bootstrap).
+
+    ``theta`` is the estimate, ``boot`` its bootstrap replicates and ``jack``
+    its leave-one-cluster-out values (which give the acceleration).
+    """
     from scipy.special import ndtr, ndtri
 
-    theta = d.mean()
     z0 = ndtri((np.count_nonzero(boot < theta) + np.count_nonzero(boot <= theta)) / (2 * len(boot)))
-    jack = (d.sum() - d) / (len(d) - 1)  # leave-one-out means
     u = jack.mean() - jack
     den = 6.0 * float((u**2).sum()) ** 1.5
     if den == 0.0 or not np.isfinite(z0):
@@ -136,6 +142,27 @@ def _bca_levels(d: np.ndarray, boot: np.ndarray, alpha: float) -> np.ndarray | N
     z = ndtri(np.array([alpha / 2, 1 - alpha / 2]))
     levels = ndtr(z0 + (z0 + z) / (1 - accel * (z0 + z)))
     return levels if np.isfinite(levels).all() else None
+
+
+def _check_bootstrap(level: float, n_resamples: int, method: str) -> None:
+    if method not in ("bca", "percentile"):
+        raise ValueError(f"bootstrap method must be 'bca' or 'percentile', got {method!r}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"confidence level must be in (0, 1), got {level}")
+    if n_resamples < 1:
+        raise ValueError(f"n_resamples must be >= 1, got {n_resamples}")
+
+
+def _interval(
+    theta: float, boot: np.ndarray, jack: np.ndarray, level: float, method: str
+) -> tuple[float, float]:
+    """The ``level`` interval from the bootstrap replicates: BCa (percentile where it is undefined) or percentile."""
+    alpha = 1.0 - level
+    levels = _bca_levels(theta, boot, jack, alpha) if method == "bca" else None
+    if levels is None:
+        levels = np.array([alpha / 2, 1 - alpha / 2])
+    lo, hi = np.percentile(boot, 100 * levels)
+    return float(lo), float(hi)
 
 
 def bootstrap_ci(
@@ -151,23 +178,67 @@ def bootstrap_ci(
     differences that are all equal, it falls back to the percentile interval)
     or ``"percentile"``. NaN for fewer than two differences.
     """
-    if method not in ("bca", "percentile"):
-        raise ValueError(f"bootstrap method must be 'bca' or 'percentile', got {method!r}")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"confidence level must be in (0, 1), got {level}")
-    if n_resamples < 1:
-        raise ValueError(f"n_resamples must be >= 1, got {n_resamples}")
+    _check_bootstrap(level, n_resamples, method)
     d = _as_1d(diff, "bootstrap_ci")
     if len(d) < 2:
         return math.nan, math.nan
     rng = np.random.default_rng(seed)
     boot = d[rng.integers(0, len(d), size=(n_resamples, len(d)))].mean(axis=1)
-    alpha = 1.0 - level
-    levels = _bca_levels(d, boot, alpha) if method == "bca" else None
-    if levels is None:
-        levels = np.array([alpha / 2, 1 - alpha / 2])
-    lo, hi = np.percentile(boot, 100 * levels)
-    return float(lo), float(hi)
+    jack = (d.sum() - d) / (len(d) - 1)  # leave-one-out means
+    return _interval(float(d.mean()), boot, jack, level, method)
+
+
+def _ratio_of_means(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den`` elementwise, NaN where ``den`` is 0 (a ratio of mean gaps that does not exist)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den != 0.0, num / np.where(den != 0.0, den, 1.0), math.nan)
+
+
+@dataclass(frozen=True)
+class GapShare:
+    """How much of the control's gain over the reference an agent's gain is, over paired clusters."""
+
+    clusters: int  # clusters in which the agent, the control and the reference all have episodes
+    agent_gain: float  # mean over those clusters of (agent - reference)
+    control_gain: float  # mean over those clusters of (control - reference)
+    share: float  # agent_gain / control_gain (NaN where control_gain is 0 or there are no clusters)
+    ci_low: float  # paired bootstrap interval of ``share`` (NaN for fewer than two clusters)
+    ci_high: float
+
+
+def gap_share(
+    agent_diff: Sequence[float] | np.ndarray,
+    control_diff: Sequence[float] | np.ndarray,
+    level: float = 0.95,
+    n_resamples: int = 10000,
+    seed: int = 0,
+    method: str = "bca",
+) -> GapShare:
+    """The share of the control's gap that the agent closes: ``mean(agent_diff) / mean(control_diff)``.
+
+    ``agent_diff[i]`` and ``control_diff[i]`` are cluster ``i``'s differences
+    from the reference (agent minus reference, control minus reference). The
+    interval is the paired bootstrap over clusters: each resample draws
+    clusters with replacement and takes both means over the *same* draw, so
+    what the two have in common (the reference's luck in a cluster) cancels;
+    BCa by default (jackknife over clusters), percentile on request or where
+    BCa is undefined. Resamples whose control mean is 0 are left out.
+    """
+    _check_bootstrap(level, n_resamples, method)
+    a, c = _as_1d(agent_diff, "gap_share"), _as_1d(control_diff, "gap_share")
+    if a.shape != c.shape:
+        raise ValueError(f"gap_share needs paired differences, got {len(a)} and {len(c)} clusters")
+    n = len(a)
+    if n == 0:
+        return GapShare(0, math.nan, math.nan, math.nan, math.nan, math.nan)
+    share = float(_ratio_of_means(np.array(a.mean()), np.array(c.mean())))
+    ci = (math.nan, math.nan)
+    if n >= 2 and not math.isnan(share):
+        idx = np.random.default_rng(seed).integers(0, n, size=(n_resamples, n))
+        boot = _ratio_of_means(a[idx].mean(axis=1), c[idx].mean(axis=1))
+        jack = _ratio_of_means((a.sum() - a) / (n - 1), (c.sum() - c) / (n - 1))
+        ci = _interval(share, boot[np.isfinite(boot)], jack, level, method)
+    return GapShare(n, float(a.mean()), float(c.mean()), share, *ci)
 
 
 @dataclass(frozen=True)
@@ -179,7 +250,7 @@ class PairedResult:
     ci_low: float  # bootstrap interval of ``mean`` (NaN for fewer than two clusters)
     ci_high: float
     p: float  # two-sided sign-flip p over the clusters (NaN for none)
-    p_holm: float  # ``p`` after Holm's correction over every agent compared with the reference
+    p_holm: float  # ``p`` after Holm's correction over the agents of its family (by default every agent)
 
 
 def compare_to_reference(
@@ -188,11 +259,14 @@ def compare_to_reference(
     level: float = 0.95,
     seed: int = 0,
     method: str = "bca",
+    families: Mapping[str, str] | None = None,
 ) -> dict[str, PairedResult]:
     """Every agent of ``scores`` but ``reference`` against it: ``{agent: PairedResult}``, in ``scores``' order.
 
-    ``scores[agent][(dataset, seed)]`` is an episode's score. The Holm family
-    is the agents that share at least one cluster with the reference.
+    ``scores[agent][(dataset, seed)]`` is an episode's score. Holm's
+    correction runs within each family of ``families`` (``{agent: family}``,
+    e.g. learned agents apart from controls; default: one family of every
+    agent), over the agents that share at least one cluster with the reference.
     """
     if reference not in scores:
         raise ValueError(f"reference agent {reference!r} has no episodes; agents: {', '.join(scores)}")
@@ -204,8 +278,12 @@ def compare_to_reference(
         mean = float(d.mean()) if len(d) else math.nan
         ci = bootstrap_ci(d, level, seed=seed, method=method)
         rows[agent] = (len(d), mean, ci, sign_flip_p(d, seed=seed))
-    adjusted = holm([r[3] for r in rows.values()])
+    family = {a: (families or {}).get(a, "") for a in rows}
+    adjusted: dict[str, float] = {}
+    for name in dict.fromkeys(family.values()):
+        members = [a for a in rows if family[a] == name]
+        adjusted.update(zip(members, holm([rows[a][3] for a in members]), strict=True))
     return {
-        agent: PairedResult(n, mean, ci[0], ci[1], p, p_holm)
-        for (agent, (n, mean, ci, p)), p_holm in zip(rows.items(), adjusted, strict=True)
+        agent: PairedResult(n, mean, ci[0], ci[1], p, adjusted[agent])
+        for agent, (n, mean, ci, p) in rows.items()
     }

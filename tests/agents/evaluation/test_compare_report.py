@@ -122,3 +122,23 @@ def test_report_names_what_is_wrong(tmp_path, capsys, argv, message):
     _write(tmp_path, seeds=(0,), agents=("paper",))
     assert main([str(tmp_path), *argv]) == 1
     assert re.search(message, capsys.readouterr().err)
+
+
+def test_holm_runs_over_the_learned_agents_the_controls_apart(tmp_path):
+    records = _write(tmp_path)
+    learned = [
+        {**r, "agent": "runs/agents/rf-cv"} for r in records if r["agent"] == "oracle"
+    ]  # named by its path
+    summary = summarise(records + learned)
+    o = summary["overall"]
+    assert summary["families"] == {"learned": ["runs/agents/rf-cv"], "controls": ["oracle", "anti-oracle"]}
+    assert o["runs/agents/rf-cv"]["p_holm"] == pytest.approx(
+        o["runs/agents/rf-cv"]["p_cluster"]
+    )  # one learned
+    assert [o["oracle"]["p_holm"], o["anti-oracle"]["p_holm"]] == pytest.approx(
+        holm([o["oracle"]["p_cluster"], o["anti-oracle"]["p_cluster"]])
+    )
+    assert o["runs/agents/rf-cv"]["p_holm"] < holm([o[a]["p_cluster"] for a in summary["agents"][1:]])[-1]
+    text = table_markdown(summary)
+    assert "Holm's adjusted p over the 1 learned agents (`runs/agents/rf-cv`), the 2 controls" in text
+    assert set(summarise(records)) == {"agents", "datasets", "cells", "overall", "reference", "score"}

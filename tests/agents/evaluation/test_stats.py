@@ -14,6 +14,7 @@ from agents.evaluation.stats import (
     cluster_differences,
     cluster_of,
     compare_to_reference,
+    gap_share,
     holm,
     sign_flip_p,
 )
@@ -170,3 +171,55 @@ def test_compare_to_reference_tests_clusters_and_corrects_for_the_agents():
     assert s.p > 0.05
     with pytest.raises(ValueError, match="reference agent 'oracle' has no episodes; agents: paper, better"):
         compare_to_reference({"paper": ref, "better": better}, "oracle")
+
+
+def test_holm_runs_within_each_family():
+    rng = np.random.default_rng(1)
+    keys = [(f"{c}-1", s) for c in ("LR", "KT", "OF") for s in range(2)]
+    ref = {k: float(rng.normal(40, 3)) for k in keys}
+    agents = {name: {k: v + shift + float(rng.normal(0, 0.3)) for k, v in ref.items()}
+              for name, shift in (("a", 1.0), ("b", 0.2), ("c", 2.0))}  # fmt: skip
+    one = compare_to_reference({"paper": ref, **agents}, "paper")
+    two = compare_to_reference({"paper": ref, **agents}, "paper", families={"a": "learned", "b": "learned"})
+    p = {a: one[a].p for a in agents}
+    assert [two["a"].p_holm, two["b"].p_holm] == pytest.approx(holm([p["a"], p["b"]]))
+    assert two["c"].p_holm == pytest.approx(p["c"])  # unnamed: a family of its own, here of one
+    assert [one[a].p_holm for a in agents] == pytest.approx(holm(list(p.values())))
+    assert two["a"].p_holm < one["a"].p_holm  # a smaller family, a smaller correction
+
+
+def test_gap_share_by_hand():
+    # clusters' gains: agent 1 and 3, control 4 and 4 -> share 2 / 4; the four equally likely resamples of
+    # two clusters give 1/4, 2/4, 2/4, 3/4, so the percentile interval's 2.5 % and 97.5 % ends are 1/4 and 3/4
+    res = gap_share([1.0, 3.0], [4.0, 4.0], n_resamples=20000, method="percentile")
+    assert (res.clusters, res.agent_gain, res.control_gain, res.share) == (2, 2.0, 4.0, 0.5)
+    assert (res.ci_low, res.ci_high) == (0.25, 0.75)
+    d = np.random.default_rng(4).normal(1.0, 2.0, 9)
+    same = gap_share(d, d)  # the agent is the control: one resample for both means gives exactly 1
+    assert same.share == pytest.approx(1.0) and same.ci_low == pytest.approx(1.0) == same.ci_high
+    half = gap_share(d / 2, d)
+    assert half.share == pytest.approx(0.5) and half.ci_low == pytest.approx(0.5) == half.ci_high
+    assert math.isnan(gap_share([1.0], [2.0]).ci_low) and gap_share([1.0], [2.0]).share == 0.5
+    assert math.isnan(gap_share([1.0, 2.0], [1.0, -1.0]).share)  # no gap to close
+    assert gap_share([], []).clusters == 0
+    with pytest.raises(ValueError, match="paired differences, got 2 and 3 clusters"):
+        gap_share([1.0, 2.0], [1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize(("method", "scipy_method"), [("bca", "BCa"), ("percentile", "percentile")])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gap_share_interval_matches_scipy_paired_bootstrap(seed, method, scipy_method):
+    rng = np.random.default_rng(seed)
+    control = rng.normal(3.0, 1.0, 12)
+    agent = 0.4 * control + rng.normal(0.0, 0.8, 12) ** 3  # skewed, correlated with the control's gain
+
+    def ratio(a, c, axis=-1):
+        return np.mean(a, axis=axis) / np.mean(c, axis=axis)
+
+    ref = sps.bootstrap((agent, control), ratio, paired=True, n_resamples=20000, method=scipy_method,
+                        **_rng_kw(sps.bootstrap, 100)).confidence_interval  # fmt: skip
+    res = gap_share(agent, control, n_resamples=20000, method=method, seed=1)
+    width = ref.high - ref.low
+    assert res.share == pytest.approx(agent.mean() / control.mean())
+    assert abs(res.ci_low - ref.low) < 0.1 * width and abs(res.ci_high - ref.high) < 0.1 * width
+    assert gap_share(agent, control, n_resamples=20000, method=method, seed=1) == res  # seeded
