@@ -12,8 +12,8 @@ Agents: ``ppo-set`` (DeepSets policy, :class:`agents.common.policies.SetPolicy`)
 ``MultiInputPolicy`` over the padded vector), ``maskable-ppo-set`` and
 ``maskable-ppo-mlp`` (sb3-contrib's MaskablePPO, masks from
 ``env.action_masks()``). Logged keys: SB3's ``rollout/``, ``train/``,
-``time/``, ``eval/``, and ``charts/`` (validation and test F-score at episode
-end, admitted share of the candidates).
+``time/``, ``eval/``, and ``charts/`` (the return, validation and test F-score and,
+at v1, test pixel AP at episode end; the admitted share of the candidates).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from stable_baselines3.common.monitor import Monitor
 from torch import nn
 
 from agents.common import flags
-from agents.common.args import CommonArgs, TrainResult
+from agents.common.args import CHART_KEYS, CommonArgs, TrainResult
 from agents.common.envs import eval_env, gen1_digests, train_env
 from agents.common.policies import SetPolicy
 from agents.common.sidecar import LEARNED, TOY_ID, start_clock, write_sidecar
@@ -67,18 +67,19 @@ class Args(CommonArgs):
 
 
 class EpisodeCharts(BaseCallback):
-    """Logs ``charts/`` keys from the env's infos: F-scores at episode end, the admitted share per step."""
+    """Logs ``charts/`` keys from the env's infos: at episode end its return (Monitor's) and validation and test
+    scores (:data:`~agents.common.args.CHART_KEYS`), as the scorer trainers do; the admitted share per step."""
 
     def _on_step(self) -> bool:
         for info, done in zip(self.locals["infos"], self.locals["dones"]):
             if info.get("admitted") is not None and info.get("candidates"):
                 self.logger.record_mean("charts/admitted_frac", info["admitted"] / info["candidates"])
             if done:
-                for key in ("f_score", "test_f_score"):
+                if "episode" in info:
+                    self.logger.record_mean("charts/episode_return", float(info["episode"]["r"]))
+                for key, name in CHART_KEYS.items():
                     if key in info:
-                        self.logger.record_mean(
-                            f"charts/{'val_' if key == 'f_score' else ''}{key}", info[key]
-                        )
+                        self.logger.record_mean(f"charts/{name}", float(info[key]))
         return True
 
 

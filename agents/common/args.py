@@ -189,6 +189,12 @@ class TrainResult:
     episode_returns: list[float]
 
 
+CHART_KEYS = {"f_score": "val_f_score", "test_f_score": "test_f_score",
+              "test_average_precision": "test_average_precision"}  # fmt: skip
+"""The keys of an episode's last ``info`` every trainer logs as ``charts/<name>`` (beside ``charts/episode_return``):
+validation F, test F, test pixel AP (LCD-v1's; the toy has validation F only)."""
+
+
 def make_logger(args: CommonArgs) -> Any:
     """SB3's logger for a hand-written training loop: CSV (and TensorBoard, and stdout) under ``OUT/tb/<agent>_1``."""
     from stable_baselines3.common.logger import configure

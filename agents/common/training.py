@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.common.args import CommonArgs, TrainResult
+from agents.common.args import CHART_KEYS, CommonArgs, TrainResult
 from agents.common.envs import eval_env, gen1_digests, train_env
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
@@ -51,11 +51,11 @@ def evaluate(agent: ScorerAgent, env: Any, episodes: int) -> float:
 
 
 def log_charts(logger: Any, episode_return: float, info: dict[str, Any]) -> None:
-    """``charts/``: the episode's return, and the validation and test F of its last step's ``info``."""
+    """``charts/``: the episode's return, and the validation and test scores of its last step's ``info``."""
     logger.record_mean("charts/episode_return", episode_return)
-    for key in ("f_score", "test_f_score"):
+    for key, name in CHART_KEYS.items():
         if key in info:
-            logger.record_mean(f"charts/{'val_' if key == 'f_score' else ''}{key}", float(info[key]))
+            logger.record_mean(f"charts/{name}", float(info[key]))
 
 
 def periodic(
