@@ -55,17 +55,17 @@ import torch
 from tqdm.auto import tqdm
 
 from agents.common import flags
-from agents.common.args import CommonArgs, TrainResult, make_logger
+from agents.common.args import TrainResult, make_logger
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
-from agents.common.training import Progress, log_charts, periodic, train_scorer
+from agents.common.training import Progress, ScorerArgs, log_charts, periodic, train_scorer
 from lcd.candidates import FEATURES
 
 FEATURE_NAMES = tuple(f.name for f in FEATURES)
 
 
 @dataclass(frozen=True)
-class Args(CommonArgs):
+class Args(ScorerArgs):
     """DVRL's hyperparameters."""
 
     agent: str = "dvrl"

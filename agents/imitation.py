@@ -38,8 +38,10 @@ from agents.common.envs import GEN1, add_gen1, make_env, room_key
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
 from agents.common.sidecar import start_clock, write_sidecar
+from lcd.candidates import FEATURES
 
 TARGETS = ("oracle", "oracle-touch")
+FEATURE_NAMES = tuple(f.name for f in FEATURES)
 
 
 def target_labels(env: Any, target: str) -> np.ndarray:
@@ -70,11 +72,18 @@ class Args(CommonArgs):
     leave_one_kind_out: bool = False
     """collect the drives of every kind of --workspace once, then fit one fold per kind on the other kinds:
     OUT/<kind>/ (a set of folds; each fold's sidecar names the kinds it trained on)"""
+    marginal_feature: str = ""
+    """'' (REINFORCE's scorer), or a candidate feature: fit DVRL's value estimator, that feature's marginal an
+    input as in `lcd train --agent dvrl --marginal-feature`, so that the model can start a dvrl run (--init-from)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.target not in TARGETS:
             raise ValueError(f"unknown imitation target {self.target!r}; valid: {', '.join(TARGETS)}")
+        if self.marginal_feature and self.marginal_feature not in FEATURE_NAMES:
+            raise ValueError(
+                f"unknown marginal_feature {self.marginal_feature!r}; valid: '', {', '.join(FEATURE_NAMES)}"
+            )
         if self.epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {self.epochs}")
         if self.leave_one_kind_out and len(self.train_workspaces()) < 2:
@@ -133,6 +142,12 @@ def collect(args: Args) -> Collected:
 
 
 Drives = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]  # candidates, valid, state, labels
+
+
+def new_scorer(args: Args, n_features: int, n_state: int) -> CandidateScorer:
+    """The network fitted: REINFORCE's scorer, or DVRL's value estimator with ``args.marginal_feature``."""
+    column = FEATURE_NAMES.index(args.marginal_feature) if args.marginal_feature else None
+    return CandidateScorer(n_features, n_state, args.hidden, marginal=column)
 
 
 def as_tensors(observations: list[dict[str, np.ndarray]], labels: list[np.ndarray]) -> Drives:
@@ -199,7 +214,7 @@ def select_epochs(drives: Drives, groups: np.ndarray, args: Args) -> tuple[int, 
         part = tuple(t[inside] for t in drives)
         rest = tuple(t[~inside] for t in drives)
         torch.manual_seed(args.seed + 1 + i)
-        scorer = CandidateScorer(drives[0].shape[2], drives[2].shape[1], args.hidden)
+        scorer = new_scorer(args, drives[0].shape[2], drives[2].shape[1])
         curves.append(fit(scorer, part, args, args.epochs, held_out=rest)[1])  # type: ignore[arg-type]
     mean = np.mean(curves, axis=0)
     return int(np.argmin(mean)) + 1, [float(x) for x in mean]
@@ -252,7 +267,7 @@ def _fit_and_save(args: Args, observations: list[dict[str, np.ndarray]], labels:
     drives = as_tensors(observations, labels)
     epochs, held_curve = select_epochs(drives, groups, args)
     torch.manual_seed(args.seed)
-    scorer = CandidateScorer(f, observations[0]["state"].shape[0], args.hidden)
+    scorer = new_scorer(args, f, observations[0]["state"].shape[0])
     logger = make_logger(args)
     try:
         losses, _ = fit(scorer, drives, args, epochs, logger)

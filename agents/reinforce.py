@@ -34,14 +34,14 @@ import torch
 from tqdm.auto import tqdm
 
 from agents.common import flags
-from agents.common.args import CommonArgs, TrainResult, make_logger
+from agents.common.args import TrainResult, make_logger
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
-from agents.common.training import Progress, log_charts, periodic, train_scorer
+from agents.common.training import Progress, ScorerArgs, log_charts, periodic, train_scorer
 
 
 @dataclass(frozen=True)
-class Args(CommonArgs):
+class Args(ScorerArgs):
     """REINFORCE's hyperparameters."""
 
     agent: str = "reinforce"

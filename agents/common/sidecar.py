@@ -3,7 +3,8 @@
 A training run writes ``OUT/model.zip`` (stable-baselines3) or ``OUT/model.pt``
 (a scorer's ``state_dict``) and ``OUT/model.json``, the sidecar: the agent
 name, the exact command, the env id and kwargs, the episode seeds it trained
-on (``train_seeds``: the env's ``seed_pool``) and evaluated on, the identity of
+on (``train_seeds``: the env's ``seed_pool``) and evaluated on, the git commit of
+the code that trained it (``commit``, :func:`code_commit`), the identity of
 every training room's generation-1 detector (``gen1_sha256``, by
 ``"<seed>/<workspace kind>"``; null on the toy), timesteps and library
 versions. A sidecar names no Python module: a model is loaded by its
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import json
 import platform
+import subprocess
 import time
 from importlib import metadata
 from pathlib import Path
@@ -51,6 +53,21 @@ def versions() -> dict[str, str]:
     return out
 
 
+def code_commit() -> str:
+    """HEAD of the checkout this package runs from, with "+dirty" when lcd/, lcd_env/ or agents/ differ from it;
+    "unknown" outside a git checkout (as the protocol's records, :mod:`lcd.experiments.protocol`)."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        )
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "lcd", "lcd_env", "agents"], cwd=root,
+                               capture_output=True, text=True, check=True)  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
 _CLOCK: list[float] = []  # (wall, CPU) seconds when the current training run started
 
 
@@ -69,8 +86,8 @@ def _elapsed() -> dict[str, float]:
 
 def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
     """Write ``out/model.json``: ``record`` (:meth:`agents.common.args.CommonArgs.record`) plus format, the wall
-    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, time."""
-    meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(),
+    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, commit, time."""
+    meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(), "commit": code_commit(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     path = out / "model.json"
     try:

@@ -2,8 +2,11 @@
 :mod:`agents.dvrl`): the run around the loop, periodic evaluation and checkpoints, the episode charts.
 
 :func:`train_scorer` builds the training and evaluation envs, the network
-(seeded by ``args.seed``) and its :class:`~agents.common.scorer.ScorerAgent`,
-runs the algorithm's ``learn`` and saves ``OUT/model.pt`` with its sidecar.
+(seeded by ``args.seed``; with ``--init-from MODEL`` then given a saved
+scorer's weights, :mod:`agents.common.init_from`) and its
+:class:`~agents.common.scorer.ScorerAgent`, runs the algorithm's ``learn`` and
+saves ``OUT/model.pt`` with its sidecar. :class:`ScorerArgs` are the arguments
+the scorer trainers add to every trainer's.
 :func:`periodic` is what SB3's ``EvalCallback`` and ``CheckpointCallback`` do
 for PPO: evaluate on the held-out seeds every ``eval_freq`` steps (the best
 model kept under ``OUT/eval``) and checkpoint every ``checkpoint_freq``.
@@ -19,11 +22,22 @@ from typing import Any
 import numpy as np
 import torch
 
+from agents.common import init_from
 from agents.common.args import CHART_KEYS, CommonArgs, TrainResult
 from agents.common.envs import eval_env, gen1_digests, train_env
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
 from agents.common.sidecar import TOY_ID, start_clock, write_sidecar
+
+
+@dataclass(frozen=True)
+class ScorerArgs(CommonArgs):
+    """What the scorer trainers (REINFORCE, DVRL) take beyond every trainer's arguments."""
+
+    init_from: str | None = None
+    """start from a saved scorer's weights instead of the seeded initialisation: its folder or model.pt, or a set
+    of leave-one-kind-out folds (the fold trained on exactly the kinds of --workspace); its network must match
+    (input features, hidden width, marginal input); the sidecar's train_seeds / train_workspaces add its own"""
 
 
 @dataclass
@@ -79,7 +93,7 @@ def periodic(
 
 
 def train_scorer(
-    args: CommonArgs,
+    args: ScorerArgs,
     network: Callable[[int, int], CandidateScorer],
     learn: Callable[[ScorerAgent, Any, Any, Any], Progress],
 ) -> TrainResult:
@@ -89,12 +103,17 @@ def train_scorer(
     is None when ``args.eval_freq`` is 0. Saves ``OUT/model.pt`` (the
     ``state_dict``) and ``OUT/model.json`` (its ``scorer`` field: the
     network's config, from which :meth:`ScorerAgent.load` rebuilds it; its
-    ``gen1_sha256``: the training rooms' generation-1 digests, None on the toy).
+    ``gen1_sha256``: the training rooms' generation-1 digests, None on the toy). With ``args.init_from`` the
+    seeded network is given that model's ``state_dict`` (:func:`agents.common.init_from.load_into`) and the
+    sidecar names it (``init_from``; :func:`agents.common.init_from.merge`).
     """
     start_clock()
     args.check_extras()
+    src = None
+    if args.init_from is not None:
+        src = init_from.source(args.init_from, args.train_workspaces())
+        init_from.check_seeds(src, args.eval_seeds, args.protocol)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     env_id, env_kwargs = args.env_spec()
     env, evaluator = train_env(env_id, env_kwargs), None
     if args.eval_freq > 0:
@@ -103,7 +122,11 @@ def train_scorer(
         torch.manual_seed(args.seed)
         k, f = env.observation_space["candidates"].shape  # type: ignore[index]
         n_state = env.observation_space["state"].shape[0]  # type: ignore[index]
-        agent = ScorerAgent(network(f, n_state), args.seed)
+        scorer = network(f, n_state)
+        if src is not None:
+            init_from.load_into(scorer, src)
+        agent = ScorerAgent(scorer, args.seed)
+        out.mkdir(parents=True, exist_ok=True)  # after the checks: a refused start leaves nothing
         run = learn(agent, env, evaluator, args)
         gen1 = None if env_id == TOY_ID else gen1_digests(env)
     finally:
@@ -111,6 +134,8 @@ def train_scorer(
         if evaluator is not None:
             evaluator.close()
     agent.save(out / "model.pt")
-    sidecar = write_sidecar(out, args.record("model.pt", int(k), gen1_sha256=gen1, scorer=agent.scorer.config,
-                                             episodes=len(run.returns)))  # fmt: skip
+    record = args.record(
+        "model.pt", int(k), gen1_sha256=gen1, scorer=agent.scorer.config, episodes=len(run.returns)
+    )
+    sidecar = write_sidecar(out, record if src is None else init_from.merge(record, src))
     return TrainResult(out / "model.pt", sidecar, run.returns)
