@@ -34,10 +34,11 @@ from tqdm.auto import tqdm
 
 from agents.common import flags
 from agents.common.args import CommonArgs, TrainResult, make_logger
+from agents.common.drives import Collected, collection_spec, file_sha256, load_drives, save_drives
 from agents.common.envs import GEN1, add_gen1, make_env, room_key
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
-from agents.common.sidecar import start_clock, write_sidecar
+from agents.common.sidecar import code_commit, start_clock, write_sidecar
 from lcd.candidates import FEATURES
 
 TARGETS = ("oracle", "oracle-touch")
@@ -75,6 +76,9 @@ class Args(CommonArgs):
     marginal_feature: str = ""
     """'' (REINFORCE's scorer), or a candidate feature: fit DVRL's value estimator, that feature's marginal an
     input as in `lcd train --agent dvrl --marginal-feature`, so that the model can start a dvrl run (--init-from)"""
+    drives: str = ""
+    """fit from the drives a collection saved (OUT/drives.npz of an earlier run, same env id, target, rounds, slots
+    and lifelong overrides) instead of collecting: the drives of this run's seeds x kinds; '' collects and saves them"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -98,9 +102,6 @@ def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
     kinds = args.train_workspaces()
     return [(s, {"workspace": k, "test_group": g})
             for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
-
-
-Collected = tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray, np.ndarray, dict[str, str]]
 
 
 def collect(args: Args) -> Collected:
@@ -231,7 +232,7 @@ def train(args: Args) -> TrainResult:
     args.check_extras()
     Path(args.out).mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
-    observations, labels, groups, kinds, gen1 = collect(args)
+    observations, labels, groups, kinds, gen1 = training_drives(args)
     if not observations:
         raise ValueError("imitation: no training drives collected (timesteps or train_seeds empty?)")
     if not args.leave_one_kind_out:
@@ -239,6 +240,18 @@ def train(args: Args) -> TrainResult:
     if len(observations) < len(episodes(args)) * (args.rounds or 1):
         raise ValueError(f"leave_one_kind_out: timesteps {args.timesteps} cut the collection short; raise it")
     return fit_folds(args, observations, labels, groups, kinds, gen1)[-1]
+
+
+def training_drives(args: Args) -> Collected:
+    """The drives ``args`` fits: loaded from ``args.drives``, or collected and saved as ``args.out/drives.npz``."""
+    env_id, env_kwargs = args.env_spec()
+    spec = collection_spec(env_id, env_kwargs, args.target)
+    if args.drives:
+        return load_drives(args.drives, spec, args.train_seeds, args.train_workspaces())
+    collected = collect(args)
+    if collected[0]:
+        save_drives(Path(args.out), collected, spec, code_commit())
+    return collected
 
 
 def fit_folds(args: Args, observations: list[dict[str, np.ndarray]], labels: list[np.ndarray], groups: np.ndarray,
@@ -278,7 +291,12 @@ def _fit_and_save(args: Args, observations: list[dict[str, np.ndarray]], labels:
     agent.save(out / "model.pt")
     n_valid = sum(int((o["valid"] > 0.5).sum()) for o in observations)
     real = sum(int(lab.sum()) for lab in labels) / max(n_valid, 1)
-    sidecar = write_sidecar(out, args.record("model.pt", int(k), gen1_sha256=gen1, scorer=scorer.config,
+    source = (
+        Path(args.drives) / "drives.npz" if args.drives and Path(args.drives).is_dir() else Path(args.drives)
+    )
+    drives_from = {"path": str(source), "sha256": file_sha256(source)} if args.drives else None
+    sidecar = write_sidecar(out, args.record("model.pt", int(k), gen1_sha256=gen1, drives_from=drives_from,
+                                             scorer=scorer.config,
                                              drives=len(observations), candidates=n_valid, real_share=real,
                                              final_loss=losses[-1], epochs_selected=epochs,
                                              held_out_loss=held_curve))  # fmt: skip

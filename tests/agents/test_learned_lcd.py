@@ -150,3 +150,55 @@ def test_an_imitation_sidecar_names_the_generation_1_of_exactly_the_rooms_visite
     finally:
         env.close()
     assert meta["gen1_sha256"] == want and len(set(want.values())) == 2
+
+
+def test_a_fit_from_saved_drives_is_the_fit_that_collected_them(gen1_cache, tmp_path):
+    """LCD-Tiny-v1, 2 drives per episode: a leave-one-kind-out run saves its drives; a pooled model fitted from
+    them has the bits of a pooled run that collects its own, and names the drives file it came from."""
+    from agents import imitation
+    from agents.common.drives import file_sha256
+
+    common = dict(preset="tiny", protocol="v1", train_seeds=(0,), eval_seeds=(EVAL_SEED,), lifelong=FAST,
+                  cache_dir=gen1_cache, rounds=2, target="oracle-touch", epochs=20, progress_bar=False,
+                  tensorboard=False)  # fmt: skip
+    folds = tmp_path / "folds"
+    imitation.train(imitation.Args(workspace="living_room,conference_room", leave_one_kind_out=True, out=str(folds),
+                                   **common))  # fmt: skip
+    assert (folds / "drives.npz").is_file() and (folds / "living_room" / "model.pt").is_file()
+    fitted = imitation.train(imitation.Args(workspace="living_room,conference_room", drives=str(folds),
+                                            out=str(tmp_path / "from_drives"), **common))  # fmt: skip
+    collected = imitation.train(imitation.Args(workspace="living_room,conference_room",
+                                               out=str(tmp_path / "collected"), **common))  # fmt: skip
+    assert file_sha256(fitted.model) == file_sha256(collected.model)
+    meta = json.loads(fitted.sidecar.read_text())
+    assert meta["drives_from"] == {
+        "path": str(folds / "drives.npz"),
+        "sha256": file_sha256(folds / "drives.npz"),
+    }
+    assert sorted(meta["gen1_sha256"]) == ["0/conference_room", "0/living_room"]
+    assert meta["gen1_sha256"] == json.loads(collected.sidecar.read_text())["gen1_sha256"]
+    one_kind = imitation.train(imitation.Args(workspace="living_room", drives=str(folds), out=str(tmp_path / "lr"),
+                                              **common))  # fmt: skip
+    assert json.loads(one_kind.sidecar.read_text())["drives"] == 4  # 1 seed x 2 groups x 2 drives of one kind
+
+
+def test_saved_drives_are_refused_when_they_cannot_be_the_runs(gen1_cache, tmp_path):
+    """Another target, a missing room, changed bytes: each refused by name before anything is fitted."""
+    from agents import imitation
+
+    common = dict(preset="tiny", protocol="v1", eval_seeds=(EVAL_SEED,), lifelong=FAST, cache_dir=gen1_cache,
+                  rounds=1, epochs=5, progress_bar=False, tensorboard=False, workspace="living_room")  # fmt: skip
+    src = tmp_path / "src"
+    imitation.train(imitation.Args(train_seeds=(0,), target="oracle-touch", out=str(src), **common))
+    with pytest.raises(ValueError, match="another spec .*target"):
+        imitation.train(imitation.Args(train_seeds=(0,), target="oracle", drives=str(src), out=str(tmp_path / "a"),
+                                       **common))  # fmt: skip
+    with pytest.raises(ValueError, match="no drives of room.*1/living_room"):
+        imitation.train(imitation.Args(train_seeds=(0, 1), target="oracle-touch", drives=str(src),
+                                       out=str(tmp_path / "b"), **common))  # fmt: skip
+    npz = src / "drives.npz"
+    npz.write_bytes(npz.read_bytes() + b"\0")
+    with pytest.raises(ValueError, match="do not match the sha256"):
+        imitation.train(imitation.Args(train_seeds=(0,), target="oracle-touch", drives=str(src),
+                                       out=str(tmp_path / "c"), **common))  # fmt: skip
+    assert not (tmp_path / "c" / "model.pt").exists()

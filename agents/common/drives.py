@@ -1,0 +1,104 @@
+"""Collected training drives on disk: imitation's observations and labels, kept so that a fit needs no env.
+
+Collecting drives is the costly part of behaviour cloning at ``LCD-v1`` (each
+drive after the first is a retraining); fitting is seconds. ``save_drives``
+writes ``drives.npz`` (the arrays) and ``drives.json`` (what they were
+collected from: env id, target, drives per episode, candidate slots, the
+lifelong overrides, every room's generation-1 digest, the commit);
+``load_drives`` reads them back for a run whose collection spec matches, keeping
+the drives of the rooms that run trains on, so a pooled model, a
+leave-one-kind-out set or a one-seed model all fit from one collection.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lcd.atomic import write_text_atomic
+
+DRIVES_FORMAT = "lcd.drives/1"
+KEYS = ("candidates", "valid", "state")  # the observation's arrays a fit reads
+
+Collected = tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray, np.ndarray, dict[str, str]]
+"""observations, labels (valid slots), training seed and workspace kind per drive, gen1 digest per room"""
+
+
+def collection_spec(env_id: str, env_kwargs: dict[str, Any], target: str) -> dict[str, Any]:
+    """What decides the drives of a room: the env id, the target imitated, drives and slots, the lifelong overrides."""
+    return {
+        "env_id": env_id,
+        "target": target,
+        "rounds": env_kwargs.get("rounds"),
+        "max_candidates": env_kwargs.get("max_candidates"),
+        "lifelong": env_kwargs.get("lifelong", {}),
+    }
+
+
+def save_drives(out: Path, collected: Collected, spec: dict[str, Any], commit: str | None) -> Path:
+    """``out/drives.npz`` and ``out/drives.json``; returns the npz's path."""
+    observations, labels, seeds, kinds, gen1 = collected
+    out.mkdir(parents=True, exist_ok=True)
+    arrays = {k: np.stack([o[k] for o in observations]) for k in KEYS}
+    path = out / "drives.npz"
+    tmp = out / "drives.tmp.npz"
+    arrays.update(labels=np.stack(labels), seeds=np.asarray(seeds), kinds=np.asarray(kinds).astype(str))
+    np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
+    tmp.replace(path)
+    meta = {"format": DRIVES_FORMAT, "spec": spec, "drives": len(observations), "gen1_sha256": gen1,
+            "commit": commit, "sha256": file_sha256(path)}  # fmt: skip
+    write_text_atomic(out / "drives.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    return path
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def load_drives(
+    path: str | Path, spec: dict[str, Any], seeds: Sequence[int], kinds: Sequence[str]
+) -> Collected:
+    """The drives of ``path`` (a folder holding drives.npz, or the file) of the rooms ``seeds`` x ``kinds``.
+
+    ``ValueError`` naming what is wrong when the file is not a drives file, was
+    changed since it was written, was collected under another spec, or lacks a
+    room the run trains on.
+    """
+    npz = Path(path) / "drives.npz" if Path(path).is_dir() else Path(path)
+    side = npz.with_suffix(".json")
+    if not npz.is_file() or not side.is_file():
+        raise ValueError(f"{path}: no drives.npz with its drives.json (written by imitation's collection)")
+    try:
+        meta = json.loads(side.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{side}: unreadable ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != DRIVES_FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise ValueError(f"{side}: not a drives record (format {got!r}, want {DRIVES_FORMAT!r})")
+    if meta.get("sha256") != file_sha256(npz):
+        raise ValueError(
+            f"{npz}: its bytes do not match the sha256 in {side.name} (changed since it was written)"
+        )
+    if meta.get("spec") != spec:
+        diff = sorted(k for k in set(spec) | set(meta.get("spec", {})) if spec.get(k) != meta["spec"].get(k))
+        raise ValueError(f"{npz}: collected under another spec (differs in {', '.join(diff)}); "
+                         f"recorded {meta['spec']}, this run {spec}")  # fmt: skip
+    with np.load(npz, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in (*KEYS, "labels", "seeds", "kinds")}
+    rooms = {(int(s), str(k)) for s, k in zip(arrays["seeds"], arrays["kinds"], strict=True)}
+    missing = [f"{s}/{k}" for s in seeds for k in kinds if (s, k) not in rooms]
+    if missing:
+        raise ValueError(f"{npz}: no drives of room(s) {', '.join(missing)} (it holds {len(rooms)} rooms)")
+    keep = np.array([int(s) in seeds and str(k) in kinds for s, k in zip(arrays["seeds"], arrays["kinds"],
+                                                                       strict=True)])  # fmt: skip
+    observations = [{k: arrays[k][i] for k in KEYS} for i in np.flatnonzero(keep)]
+    labels = [arrays["labels"][i] for i in np.flatnonzero(keep)]
+    gen1 = {r: d for r, d in meta.get("gen1_sha256", {}).items()
+            if int(r.split("/", 1)[0]) in seeds and r.split("/", 1)[1] in kinds}  # fmt: skip
+    return observations, labels, arrays["seeds"][keep], arrays["kinds"][keep].astype(str), gen1
