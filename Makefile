@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench lint clean learned-agents
+.PHONY: demo test test-slow bench lint clean learned-agents learned-agents-v0
 
 $(STAMP): pyproject.toml
 	@echo "[1/3] install: creating $(VENV) (once per clone)"
@@ -27,11 +27,42 @@ demo: $(STAMP)
 	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --rounds 1 --backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/compare \\"
 	@echo "      --agents paper,paper-no-filter,generic-only,random,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv"
 
+# The lifelong benchmark's learned agents (LCD-v1, quick preset, 5 drives an episode), trained on the
+# development seeds 0 and 1 of the four workspace kinds (8 rooms; never an evaluation seed, 911-913), each
+# room's generation 1 trained once at one torch thread (the benchmark's cache key) and kept in runs/cache:
+#   imitation-v1   behaviour cloning of oracle-touch, one fold per held-out kind (leave-one-kind-out); its
+#                  drives (runs/agents/imitation-v1/drives.npz) also fit the RL agents' starting points;
+#   reinforce-v1   REINFORCE on the validation reward, started from imitation fitted on all 8 rooms;
+#   dvrl-v1        DVRL's value estimator, started from imitation fitted in its shape on all 8 rooms;
+#   ppo-v1         MaskablePPO with the set policy, from scratch.
+# RL_STEPS drives each (one retraining per drive, about 20 s on one core). Models land in agents/models/.
+RL_STEPS ?= 160
+LCD1 := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 train
+V1 := --protocol v1 --preset quick --workspace random --train-seeds 0,1 --eval-freq 0 \
+	--cache-dir runs/cache --no-progress-bar
+R := runs/agents
+learned-agents: $(STAMP)
+	$(LCD1) --agent imitation $(V1) --target oracle-touch --leave-one-kind-out --out $(R)/imitation-v1
+	$(LCD1) --agent imitation $(V1) --target oracle-touch --drives $(R)/imitation-v1 --out $(R)/imitation-v1-all
+	$(LCD1) --agent imitation $(V1) --target oracle-touch --drives $(R)/imitation-v1 --marginal-feature prob_mean \
+		--out $(R)/imitation-v1-dvrl-start
+	$(LCD1) --agent reinforce $(V1) --timesteps $(RL_STEPS) --episodes-per-update 2 --checkpoint-freq 0 \
+		--init-from $(R)/imitation-v1-all --out $(R)/reinforce-v1
+	$(LCD1) --agent dvrl $(V1) --timesteps $(RL_STEPS) --checkpoint-freq 0 \
+		--init-from $(R)/imitation-v1-dvrl-start --out $(R)/dvrl-v1
+	$(LCD1) --agent maskable-ppo-set $(V1) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \
+		--out $(R)/ppo-v1
+	for m in reinforce-v1 dvrl-v1 ppo-v1; do mkdir -p agents/models/$$m && \
+		cp $(R)/$$m/model.* agents/models/$$m/ || exit 1; done
+	for k in convenience_store living_room conference_room corridor; do mkdir -p agents/models/imitation-v1/$$k && \
+		cp $(R)/imitation-v1/$$k/model.pt $(R)/imitation-v1/$$k/model.json agents/models/imitation-v1/$$k/ || exit 1; done
+	mkdir -p results/agents-v1 && $(PY) -m agents.curves $(R)/imitation-v1 $(R)/reinforce-v1 $(R)/dvrl-v1 $(R)/ppo-v1 --out results/agents-v1/curves.png
+
 # The shipped learned agents, one fold per held-out seed (0, 1, 2), each trained on LCD-v0 (quick, 1 drive
 # per episode, every workspace kind) over the two other seeds: REINFORCE with leave-one-out replays, and
 # imitation of the oracle. About 30 min here with the generation-1 detectors cached.
 MODELS := agents/models/reinforce-cv
-learned-agents: $(STAMP)
+learned-agents-v0: $(STAMP)
 	for k in 0 1 2; do \
 		train=$$(echo 0 1 2 | tr ' ' '\n' | grep -v $$k | paste -sd,); \
 		$(VENV)/bin/lcd --threads 1 train --agent reinforce --timesteps 32 --preset quick --workspace random \
