@@ -41,22 +41,32 @@ LCD1 := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 train
 V1 := --protocol v1 --preset quick --workspace random --train-seeds 0,1 --eval-freq 0 \
 	--cache-dir runs/cache --no-progress-bar
 R := runs/agents
-learned-agents: $(STAMP)
+KINDS := convenience_store living_room conference_room corridor
+IMIT := $(R)/imitation-v1/corridor/model.json
+# one rule per model: a model whose files exist is kept (remove its runs/agents folder to train it again)
+$(IMIT): | $(STAMP)
 	$(LCD1) --agent imitation $(V1) --target oracle-touch --leave-one-kind-out --out $(R)/imitation-v1
+$(R)/imitation-v1-all/model.json: $(IMIT)
 	$(LCD1) --agent imitation $(V1) --target oracle-touch --drives $(R)/imitation-v1 --out $(R)/imitation-v1-all
+$(R)/imitation-v1-dvrl-start/model.json: $(IMIT)
 	$(LCD1) --agent imitation $(V1) --target oracle-touch --drives $(R)/imitation-v1 --marginal-feature prob_mean \
 		--out $(R)/imitation-v1-dvrl-start
+$(R)/reinforce-v1/model.json: $(R)/imitation-v1-all/model.json
 	$(LCD1) --agent reinforce $(V1) --timesteps $(RL_STEPS) --episodes-per-update 2 --checkpoint-freq 0 \
 		--init-from $(R)/imitation-v1-all --out $(R)/reinforce-v1
+$(R)/dvrl-v1/model.json: $(R)/imitation-v1-dvrl-start/model.json
 	$(LCD1) --agent dvrl $(V1) --timesteps $(RL_STEPS) --checkpoint-freq 0 \
 		--init-from $(R)/imitation-v1-dvrl-start --out $(R)/dvrl-v1
+$(R)/ppo-v1/model.json: | $(STAMP)
 	$(LCD1) --agent maskable-ppo-set $(V1) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \
 		--out $(R)/ppo-v1
+learned-agents: $(IMIT) $(R)/reinforce-v1/model.json $(R)/dvrl-v1/model.json $(R)/ppo-v1/model.json
 	for m in reinforce-v1 dvrl-v1 ppo-v1; do mkdir -p agents/models/$$m && \
 		cp $(R)/$$m/model.* agents/models/$$m/ || exit 1; done
-	for k in convenience_store living_room conference_room corridor; do mkdir -p agents/models/imitation-v1/$$k && \
+	for k in $(KINDS); do mkdir -p agents/models/imitation-v1/$$k && \
 		cp $(R)/imitation-v1/$$k/model.pt $(R)/imitation-v1/$$k/model.json agents/models/imitation-v1/$$k/ || exit 1; done
-	mkdir -p results/agents-v1 && $(PY) -m agents.curves $(R)/imitation-v1 $(R)/reinforce-v1 $(R)/dvrl-v1 $(R)/ppo-v1 --out results/agents-v1/curves.png
+	mkdir -p results/agents-v1 && $(PY) -m agents.curves $(R)/imitation-v1 $(R)/reinforce-v1 $(R)/dvrl-v1 $(R)/ppo-v1 \
+		--out results/agents-v1/curves.png
 
 # The shipped learned agents, one fold per held-out seed (0, 1, 2), each trained on LCD-v0 (quick, 1 drive
 # per episode, every workspace kind) over the two other seeds: REINFORCE with leave-one-out replays, and

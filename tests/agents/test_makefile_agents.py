@@ -12,10 +12,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _train_lines(target: str) -> list[list[str]]:
+def _train_lines(target: str, runs: Path) -> list[list[str]]:
     if shutil.which("make") is None:
         pytest.skip("make is not installed")
-    out = subprocess.run(["make", "-n", "-C", str(ROOT), target, "STAMP=Makefile"], capture_output=True,
+    out = subprocess.run(["make", "-n", "-C", str(ROOT), target, "STAMP=Makefile", f"R={runs}"], capture_output=True,
                          text=True, check=True).stdout  # fmt: skip
     joined = out.replace("\\\n", " ")
     lines = []
@@ -28,11 +28,11 @@ def _train_lines(target: str) -> list[list[str]]:
 
 
 @pytest.mark.parametrize("target", ["learned-agents", "learned-agents-v0"])
-def test_every_training_line_builds_its_args(target):
+def test_every_training_line_builds_its_args(target, tmp_path):
     from agents.cli import build_parser
     from agents.trainers import args_from_namespace
 
-    lines = _train_lines(target)
+    lines = _train_lines(target, tmp_path)  # no model there: every rule's command is listed
     assert len(lines) >= (6 if target == "learned-agents" else 2)
     for words in lines:
         ns = build_parser().parse_args(["train", *words])
