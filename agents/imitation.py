@@ -34,7 +34,14 @@ from tqdm.auto import tqdm
 
 from agents.common import flags
 from agents.common.args import CommonArgs, TrainResult, make_logger
-from agents.common.drives import Collected, collection_spec, file_sha256, load_drives, save_drives
+from agents.common.drives import (
+    Collected,
+    EpisodeParts,
+    collection_spec,
+    file_sha256,
+    load_drives,
+    save_drives,
+)
 from agents.common.envs import GEN1, add_gen1, make_env, room_key
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
@@ -104,10 +111,11 @@ def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
             for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
 
 
-def collect(args: Args) -> Collected:
+def collect(args: Args, parts: EpisodeParts | None = None) -> Collected:
     """Observations of the training drives, the oracle's admission of each (valid slots), their seeds and
     workspace kinds, and the generation-1 digest of every room reset (by ``"<seed>/<kind>"``: the sidecar's
-    ``gen1_sha256``)."""
+    ``gen1_sha256``). With ``parts``, an episode saved there is read back instead of run, and every episode
+    run to its end is saved there."""
     env_id, env_kwargs = args.env_spec()
     env = make_env(env_id, {k: v for k, v in env_kwargs.items() if k != "seed_pool"})
     observations: list[dict[str, np.ndarray]] = []
@@ -121,21 +129,29 @@ def collect(args: Args) -> Collected:
                disable=not args.progress_bar)  # fmt: skip
     try:
         for seed, options in plan:
-            if len(observations) >= args.timesteps:
+            room = len(observations)
+            if room >= args.timesteps:
                 break
-            obs, info = env.reset(seed=seed, options=options)
-            add_gen1(gen1, room_key(env), info[GEN1])
-            for i in range(drives):
-                if len(observations) >= args.timesteps:
-                    break
-                truth = target_labels(env, args.target) & (obs["valid"] > 0.5)
-                observations.append(obs)
-                labels.append(truth)
-                seeds.append(seed)
-                kinds.append(options["workspace"])
-                bar.update()
-                if i + 1 < drives:  # on to the next drive, admitting as the target does (filter on)
-                    obs, *_ = env.step(np.concatenate([truth, [True]]).astype(np.int8))
+            key = (seed, options["workspace"], options["test_group"])
+            saved = parts.load(key) if parts is not None and room + drives <= args.timesteps else None
+            if saved is not None:
+                observations += saved[0]
+                labels += saved[1]
+                add_gen1(gen1, f"{seed}/{options['workspace']}", saved[2])
+            else:
+                obs, info = env.reset(seed=seed, options=options)
+                add_gen1(gen1, room_key(env), info[GEN1])
+                for i in range(min(drives, args.timesteps - room)):
+                    truth = target_labels(env, args.target) & (obs["valid"] > 0.5)
+                    observations.append(obs)
+                    labels.append(truth)
+                    if i + 1 < drives:  # on to the next drive, admitting as the target does (filter on)
+                        obs, *_ = env.step(np.concatenate([truth, [True]]).astype(np.int8))
+                if parts is not None and len(observations) - room == drives:
+                    parts.save(key, observations[room:], labels[room:], info[GEN1])
+            seeds += [seed] * (len(observations) - room)
+            kinds += [options["workspace"]] * (len(observations) - room)
+            bar.update(len(observations) - room)
     finally:
         bar.close()
         env.close()
@@ -248,7 +264,7 @@ def training_drives(args: Args) -> Collected:
     spec = collection_spec(env_id, env_kwargs, args.target)
     if args.drives:
         return load_drives(args.drives, spec, args.train_seeds, args.train_workspaces())
-    collected = collect(args)
+    collected = collect(args, EpisodeParts(Path(args.out) / "drives.parts", spec))
     if collected[0]:
         save_drives(Path(args.out), collected, spec, code_commit())
     return collected

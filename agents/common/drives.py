@@ -102,3 +102,60 @@ def load_drives(
     gen1 = {r: d for r, d in meta.get("gen1_sha256", {}).items()
             if int(r.split("/", 1)[0]) in seeds and r.split("/", 1)[1] in kinds}  # fmt: skip
     return observations, labels, arrays["seeds"][keep], arrays["kinds"][keep].astype(str), gen1
+
+
+class EpisodeParts:
+    """One file per collected episode under ``folder`` (``OUT/drives.parts``): an interrupted collection resumes.
+
+    ``spec.json`` holds the collection spec the parts were collected under; a
+    folder of another spec is refused by name (remove it to collect afresh).
+    """
+
+    def __init__(self, folder: Path, spec: dict[str, Any]) -> None:
+        self.folder = folder
+        folder.mkdir(parents=True, exist_ok=True)
+        side = folder / "spec.json"
+        if side.is_file():
+            try:
+                recorded = json.loads(side.read_text())
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise ValueError(f"{side}: unreadable ({exc}); remove {folder} to collect afresh") from None
+            if recorded != spec:
+                raise ValueError(f"{folder}: episodes collected under another spec ({recorded}, this run {spec}); "
+                                 f"remove it to collect afresh")  # fmt: skip
+        else:
+            write_text_atomic(side, json.dumps(spec, indent=1, sort_keys=True) + "\n")
+
+    def path(self, seed: int, kind: str, group: int) -> Path:
+        """The part of the episode (seed, kind, group)."""
+        return self.folder / f"seed{seed}-{kind}-group{group}.npz"
+
+    def save(self, key: tuple[int, str, int], observations: list[dict[str, np.ndarray]], labels: list[np.ndarray],
+             gen1: str) -> None:  # fmt: skip
+        """Write one complete episode's drives (atomically: a part exists whole or not at all)."""
+        path = self.path(*key)
+        tmp = path.with_suffix(".tmp.npz")
+        arrays = {k: np.stack([o[k] for o in observations]) for k in KEYS}
+        np.savez_compressed(tmp, labels=np.stack(labels), gen1=np.array(gen1), **arrays)  # type: ignore[arg-type]
+        tmp.replace(path)
+
+    def load(
+        self, key: tuple[int, str, int]
+    ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], str] | None:
+        """(observations, labels, generation-1 digest) of a saved episode, None if it was not saved."""
+        path = self.path(*key)
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in (*KEYS, "labels", "gen1")}
+        except (OSError, ValueError, KeyError) as exc:
+            raise ValueError(
+                f"{path}: unreadable episode part ({exc}); remove it to collect it again"
+            ) from None
+        n = len(arrays["labels"])
+        return (
+            [{k: arrays[k][i] for k in KEYS} for i in range(n)],
+            list(arrays["labels"]),
+            str(arrays["gen1"]),
+        )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -202,3 +203,25 @@ def test_saved_drives_are_refused_when_they_cannot_be_the_runs(gen1_cache, tmp_p
         imitation.train(imitation.Args(train_seeds=(0,), target="oracle-touch", drives=str(src),
                                        out=str(tmp_path / "c"), **common))  # fmt: skip
     assert not (tmp_path / "c" / "model.pt").exists()
+
+
+def test_an_interrupted_collection_resumes_from_its_episode_parts(gen1_cache, tmp_path):
+    """Every episode collected to its end is saved under OUT/drives.parts; a rerun reads those back and runs
+    only the missing ones, and fits the bits of the run that collected everything."""
+    from agents import imitation
+    from agents.common.drives import file_sha256
+
+    args = imitation.Args(preset="tiny", protocol="v1", workspace="living_room", train_seeds=(0,),
+                          eval_seeds=(EVAL_SEED,), lifelong=FAST, cache_dir=gen1_cache, out=str(tmp_path), rounds=2,
+                          target="oracle-touch", epochs=20, progress_bar=False, tensorboard=False)  # fmt: skip
+    first = file_sha256(imitation.train(args).model)
+    parts = sorted((tmp_path / "drives.parts").glob("*.npz"))
+    assert [p.name for p in parts] == ["seed0-living_room-group1.npz", "seed0-living_room-group2.npz"]
+    kept = parts[0].stat().st_mtime_ns
+    parts[1].unlink()  # as if the run had stopped during the second episode
+    (tmp_path / "model.pt").unlink()
+    assert file_sha256(imitation.train(args).model) == first
+    assert parts[0].stat().st_mtime_ns == kept and parts[1].is_file()
+    other = dataclasses.replace(args, target="oracle")
+    with pytest.raises(ValueError, match="drives.parts: episodes collected under another spec"):
+        imitation.train(other)
