@@ -35,7 +35,7 @@ demo: $(STAMP)
 #   reinforce-v1   REINFORCE on the validation reward, started from imitation fitted on all 8 rooms;
 #   dvrl-v1        DVRL's value estimator, started from imitation fitted in its shape on all 8 rooms;
 #   ppo-v1         MaskablePPO with the set policy, from scratch.
-# RL_STEPS drives each (one retraining per drive, about 20 s on one core). Models land in agents/models/.
+# RL_STEPS drives each (one retraining per drive). Models land in agents/models/.
 RL_STEPS ?= 160
 LCD1 := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 train
 V1 := --protocol v1 --preset quick --workspace random --train-seeds 0,1 --eval-freq 0 \

@@ -8,10 +8,11 @@ which exists for the training rooms and is never part of the observation
 agent fits the REINFORCE agent's network (:class:`~agents.common.networks.CandidateScorer`)
 to those labels with a class-weighted binary cross-entropy, so that on rooms
 it has never seen it admits what it judges real from the candidate features
-alone. It needs no reward and no retraining: the drives it learns from are the
-first drive of every training episode (``rounds`` 1) or every drive, stepped
-with the oracle's action (``rounds`` > 1), which is why it is the cheapest
-learned agent: one ``reset`` per training episode.
+alone. It needs no reward: the drives it learns from are the first drive of
+every training episode (``rounds`` 1: one ``reset`` each, no retraining) or
+every drive, stepped with the target's action (``rounds`` > 1; by default the
+env id's, 5 at ``LCD-v1``: a retraining per drive after the first), and no
+learning loop through the env, which is why it is the cheapest learned agent.
 
 ``lcd train --agent imitation --preset quick --workspace random --train-seeds 1,2 --out DIR``
 (or ``python -m agents.imitation ...``) visits every (training seed, workspace kind, group) once (``--timesteps``
@@ -24,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import sys
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -111,20 +113,25 @@ def episodes(args: Args) -> list[tuple[int, dict[str, Any]]]:
             for s, k, g in itertools.product(args.train_seeds, kinds, (1, 2))]  # fmt: skip
 
 
-def collect(args: Args, parts: EpisodeParts | None = None) -> Collected:
+def collect(args: Args, parts: EpisodeParts | None = None, log: dict[str, Any] | None = None) -> Collected:
     """Observations of the training drives, the oracle's admission of each (valid slots), their seeds and
     workspace kinds, and the generation-1 digest of every room reset (by ``"<seed>/<kind>"``: the sidecar's
     ``gen1_sha256``). With ``parts``, an episode saved there is read back instead of run, and every episode
-    run to its end is saved there."""
+    run to its end is saved there; ``log`` gets ``commits`` (the code commit of every episode, read back or run) and
+    ``drives_per_episode``."""
     env_id, env_kwargs = args.env_spec()
     env = make_env(env_id, {k: v for k, v in env_kwargs.items() if k != "seed_pool"})
+    commit = code_commit()
     observations: list[dict[str, np.ndarray]] = []
     labels: list[np.ndarray] = []
     seeds: list[int] = []
     kinds: list[str] = []
     gen1: dict[str, str] = {}
     plan = episodes(args)
-    drives = args.rounds or 1
+    drives = args.rounds or int(env.unwrapped.rounds)  # type: ignore[attr-defined]  # the env id's, by default
+    commits: list[str] = []
+    if log is not None:
+        log.update(commits=commits, drives_per_episode=drives)
     bar = tqdm(total=min(args.timesteps, len(plan) * drives), desc="imitation: drives",
                disable=not args.progress_bar)  # fmt: skip
     try:
@@ -138,6 +145,7 @@ def collect(args: Args, parts: EpisodeParts | None = None) -> Collected:
                 observations += saved[0]
                 labels += saved[1]
                 add_gen1(gen1, f"{seed}/{options['workspace']}", saved[2])
+                commits.append(saved[3])
             else:
                 obs, info = env.reset(seed=seed, options=options)
                 add_gen1(gen1, room_key(env), info[GEN1])
@@ -148,7 +156,8 @@ def collect(args: Args, parts: EpisodeParts | None = None) -> Collected:
                     if i + 1 < drives:  # on to the next drive, admitting as the target does (filter on)
                         obs, *_ = env.step(np.concatenate([truth, [True]]).astype(np.int8))
                 if parts is not None and len(observations) - room == drives:
-                    parts.save(key, observations[room:], labels[room:], info[GEN1])
+                    parts.save(key, observations[room:], labels[room:], info[GEN1], commit)
+                commits.append(commit)
             seeds += [seed] * (len(observations) - room)
             kinds += [options["workspace"]] * (len(observations) - room)
             bar.update(len(observations) - room)
@@ -253,7 +262,9 @@ def train(args: Args) -> TrainResult:
         raise ValueError("imitation: no training drives collected (timesteps or train_seeds empty?)")
     if not args.leave_one_kind_out:
         return _fit_and_save(args, observations, labels, groups, gen1)
-    if len(observations) < len(episodes(args)) * (args.rounds or 1):
+    per_room = Counter(zip(groups.tolist(), kinds.tolist(), strict=True))
+    rooms = {(s, k) for s in args.train_seeds for k in args.train_workspaces()}
+    if set(per_room) != rooms or len(set(per_room.values())) > 1:
         raise ValueError(f"leave_one_kind_out: timesteps {args.timesteps} cut the collection short; raise it")
     return fit_folds(args, observations, labels, groups, kinds, gen1)[-1]
 
@@ -264,9 +275,10 @@ def training_drives(args: Args) -> Collected:
     spec = collection_spec(env_id, env_kwargs, args.target)
     if args.drives:
         return load_drives(args.drives, spec, args.train_seeds, args.train_workspaces())
-    collected = collect(args, EpisodeParts(Path(args.out) / "drives.parts", spec))
+    log: dict[str, Any] = {}
+    collected = collect(args, EpisodeParts(Path(args.out) / "drives.parts", spec), log)
     if collected[0]:
-        save_drives(Path(args.out), collected, spec, code_commit())
+        save_drives(Path(args.out), collected, spec, log["commits"], 2 * log["drives_per_episode"])
     return collected
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -40,8 +41,12 @@ def collection_spec(env_id: str, env_kwargs: dict[str, Any], target: str) -> dic
     }
 
 
-def save_drives(out: Path, collected: Collected, spec: dict[str, Any], commit: str | None) -> Path:
-    """``out/drives.npz`` and ``out/drives.json``; returns the npz's path."""
+def save_drives(
+    out: Path, collected: Collected, spec: dict[str, Any], commits: Sequence[str], per_room: int
+) -> Path:
+    """``out/drives.npz`` and ``out/drives.json`` (``commits``: the code's commits the episodes were collected
+    at, more than one when a collection resumed under other code; ``per_room``: the drives of a room's complete
+    collection, its two test groups' episodes); returns the npz's path."""
     observations, labels, seeds, kinds, gen1 = collected
     out.mkdir(parents=True, exist_ok=True)
     arrays = {k: np.stack([o[k] for o in observations]) for k in KEYS}
@@ -51,7 +56,7 @@ def save_drives(out: Path, collected: Collected, spec: dict[str, Any], commit: s
     np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
     tmp.replace(path)
     meta = {"format": DRIVES_FORMAT, "spec": spec, "drives": len(observations), "gen1_sha256": gen1,
-            "commit": commit, "sha256": file_sha256(path)}  # fmt: skip
+            "commits": sorted(set(commits)), "per_room": per_room, "sha256": file_sha256(path)}  # fmt: skip
     write_text_atomic(out / "drives.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
     return path
 
@@ -95,12 +100,21 @@ def load_drives(
     missing = [f"{s}/{k}" for s in seeds for k in kinds if (s, k) not in rooms]
     if missing:
         raise ValueError(f"{npz}: no drives of room(s) {', '.join(missing)} (it holds {len(rooms)} rooms)")
-    keep = np.array([int(s) in seeds and str(k) in kinds for s, k in zip(arrays["seeds"], arrays["kinds"],
-                                                                       strict=True)])  # fmt: skip
-    observations = [{k: arrays[k][i] for k in KEYS} for i in np.flatnonzero(keep)]
-    labels = [arrays["labels"][i] for i in np.flatnonzero(keep)]
+    per_room = Counter(zip(arrays["seeds"].tolist(), arrays["kinds"].tolist(), strict=True))
+    whole = int(meta.get("per_room") or max(per_room.values()))
+    short = [f"{s}/{k} ({per_room[(s, k)]})" for s in seeds for k in kinds if per_room[(s, k)] < whole]
+    if short:
+        raise ValueError(f"{npz}: room(s) {', '.join(short)} hold fewer drives than a whole room's "
+                         f"{whole}: the collection was cut short (--timesteps)")  # fmt: skip
+    # the run's plan order (seeds, then kinds, as it lists them; a room's drives as collected): the bits of a fit
+    # depend on the order of its drives
+    rank = {(s, k): i for i, (s, k) in enumerate((s, k) for s in seeds for k in kinds)}
+    rooms_of = list(zip(arrays["seeds"].tolist(), arrays["kinds"].tolist(), strict=True))
+    keep = sorted((i for i, r in enumerate(rooms_of) if r in rank), key=lambda i: (rank[rooms_of[i]], i))
+    observations = [{k: arrays[k][i] for k in KEYS} for i in keep]
+    labels = [arrays["labels"][i] for i in keep]
     gen1 = {r: d for r, d in meta.get("gen1_sha256", {}).items()
-            if int(r.split("/", 1)[0]) in seeds and r.split("/", 1)[1] in kinds}  # fmt: skip
+            if (int(r.split("/", 1)[0]), r.split("/", 1)[1]) in rank}  # fmt: skip
     return observations, labels, arrays["seeds"][keep], arrays["kinds"][keep].astype(str), gen1
 
 
@@ -131,31 +145,28 @@ class EpisodeParts:
         return self.folder / f"seed{seed}-{kind}-group{group}.npz"
 
     def save(self, key: tuple[int, str, int], observations: list[dict[str, np.ndarray]], labels: list[np.ndarray],
-             gen1: str) -> None:  # fmt: skip
+             gen1: str, commit: str) -> None:  # fmt: skip
         """Write one complete episode's drives (atomically: a part exists whole or not at all)."""
         path = self.path(*key)
         tmp = path.with_suffix(".tmp.npz")
         arrays = {k: np.stack([o[k] for o in observations]) for k in KEYS}
-        np.savez_compressed(tmp, labels=np.stack(labels), gen1=np.array(gen1), **arrays)  # type: ignore[arg-type]
+        arrays.update(labels=np.stack(labels), gen1=np.array(gen1), commit=np.array(commit))
+        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
         tmp.replace(path)
 
     def load(
         self, key: tuple[int, str, int]
-    ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], str] | None:
-        """(observations, labels, generation-1 digest) of a saved episode, None if it was not saved."""
+    ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], str, str] | None:
+        """(observations, labels, generation-1 digest, commit) of a saved episode, None if it was not saved."""
         path = self.path(*key)
         if not path.is_file():
             return None
         try:
             with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in (*KEYS, "labels", "gen1")}
+                arrays = {k: data[k] for k in (*KEYS, "labels", "gen1", "commit")}
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(
                 f"{path}: unreadable episode part ({exc}); remove it to collect it again"
             ) from None
-        n = len(arrays["labels"])
-        return (
-            [{k: arrays[k][i] for k in KEYS} for i in range(n)],
-            list(arrays["labels"]),
-            str(arrays["gen1"]),
-        )
+        obs = [{k: arrays[k][i] for k in KEYS} for i in range(len(arrays["labels"]))]
+        return obs, list(arrays["labels"]), str(arrays["gen1"]), str(arrays["commit"])

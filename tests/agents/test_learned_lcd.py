@@ -181,6 +181,12 @@ def test_a_fit_from_saved_drives_is_the_fit_that_collected_them(gen1_cache, tmp_
     one_kind = imitation.train(imitation.Args(workspace="living_room", drives=str(folds), out=str(tmp_path / "lr"),
                                               **common))  # fmt: skip
     assert json.loads(one_kind.sidecar.read_text())["drives"] == 4  # 1 seed x 2 groups x 2 drives of one kind
+    swapped = imitation.train(imitation.Args(workspace="conference_room,living_room", drives=str(folds),
+                                             out=str(tmp_path / "swapped"), **common))  # fmt: skip
+    fresh = imitation.train(imitation.Args(workspace="conference_room,living_room", out=str(tmp_path / "fresh"),
+                                           **common))  # fmt: skip
+    assert file_sha256(swapped.model) == file_sha256(fresh.model) != file_sha256(fitted.model)  # the run's order
+    assert json.loads((folds / "drives.json").read_text())["commits"] == [meta["commit"]]
 
 
 def test_saved_drives_are_refused_when_they_cannot_be_the_runs(gen1_cache, tmp_path):
@@ -197,6 +203,12 @@ def test_saved_drives_are_refused_when_they_cannot_be_the_runs(gen1_cache, tmp_p
     with pytest.raises(ValueError, match="no drives of room.*1/living_room"):
         imitation.train(imitation.Args(train_seeds=(0, 1), target="oracle-touch", drives=str(src),
                                        out=str(tmp_path / "b"), **common))  # fmt: skip
+    cut = tmp_path / "cut"  # 2 groups x 2 drives, cut after 3
+    imitation.train(imitation.Args(train_seeds=(0,), target="oracle-touch", out=str(cut), **{**common, "rounds": 2},
+                                   timesteps=3))  # fmt: skip
+    with pytest.raises(ValueError, match="fewer drives than a whole room.*cut short"):
+        imitation.train(imitation.Args(train_seeds=(0,), target="oracle-touch", drives=str(cut),
+                                       out=str(tmp_path / "d"), **{**common, "rounds": 2}))  # fmt: skip
     npz = src / "drives.npz"
     npz.write_bytes(npz.read_bytes() + b"\0")
     with pytest.raises(ValueError, match="do not match the sha256"):
