@@ -7,7 +7,8 @@ one fold trained on exactly the run's workspace kinds is taken
 (:func:`resolve`). Its network must be the one the run builds: a
 :class:`~agents.common.networks.CandidateScorer` of the same config (input
 features, state size, hidden width, DVRL's marginal input), else
-:func:`load_into` refuses it naming both. Its ``state_dict`` (the weights and
+:func:`load_into` refuses it naming both (and a model file ``torch.load``
+cannot read, naming it and what is wrong). Its ``state_dict`` (the weights and
 the input statistics of its ``RunningNorm`` layers) then replaces the seeded
 initialisation and nothing else: the network is still built after
 ``torch.manual_seed(seed)``, and the sampling generator and the episode draws
@@ -17,14 +18,17 @@ The held-out rule carries over (:func:`merge`): the new sidecar's
 ``train_seeds`` and ``train_workspaces`` are the union of the run's and the
 source's, so :func:`~agents.common.sidecar.check_held_out` and
 :func:`~agents.common.sidecar.model_for_seed` refuse every seed and kind either
-model trained on; ``init_from`` names the source (its model file, the set it
-was picked from, agent, commit, the sha256 of the model file, its seeds and
-kinds).
+model trained on, and ``gen1_sha256`` names the rooms of both (a room the two
+saw with different detectors raises); ``init_from`` names the source (its
+model file, the set it was picked from, agent, commit, the sha256 of the
+model file, its seeds, kinds and ``gen1_sha256``, null when its sidecar has
+none).
 """
 
 from __future__ import annotations
 
 import hashlib
+import pickle
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +36,7 @@ from typing import Any
 
 import torch
 
+from agents.common.envs import GEN1, merge_gen1
 from agents.common.networks import CandidateScorer
 from agents.common.sidecar import LEARNED, fold_models, read_sidecar
 
@@ -54,6 +59,7 @@ class Source:
             "sha256": hashlib.sha256(self.model.read_bytes()).hexdigest(),
             "train_seeds": self.meta.get("train_seeds"),
             "train_workspaces": self.meta.get("train_workspaces"),
+            GEN1: self.meta.get(GEN1),  # null: a toy model, or a sidecar written before the field existed
         }
 
 
@@ -95,6 +101,11 @@ def source(path: str | Path, pool: Sequence[str]) -> Source:
             raise ValueError(
                 f"--init-from {model}: its sidecar's {key} is {value!r}, not a list of {kind.__name__}"
             )
+    gen1 = meta.get(GEN1)
+    if gen1 is not None and not (isinstance(gen1, dict) and all(type(v) is str for v in gen1.values())):
+        raise ValueError(
+            f"--init-from {model}: its sidecar's {GEN1} is {gen1!r}, not an object of room -> digest strings"
+        )
     return Source(model, meta, from_set)
 
 
@@ -130,13 +141,32 @@ def load_into(scorer: CandidateScorer, src: Source) -> None:
             f"vs CandidateScorer {ours} (this run); differing: {', '.join(diff) or 'the sidecar has no scorer'}"
             f"{hint}"
         )
-    state = torch.load(src.model, weights_only=True, map_location="cpu")
+    try:
+        state = torch.load(src.model, weights_only=True, map_location="cpu")
+    except (pickle.UnpicklingError, RuntimeError, EOFError, OSError) as exc:
+        raise ValueError(
+            f"--init-from {src.model}: not a saved state_dict ({unloadable(exc)}); a scorer is saved by `lcd train`"
+        ) from None
     try:
         scorer.load_state_dict(state)
-    except RuntimeError as exc:
+    except (RuntimeError, TypeError) as exc:  # TypeError: a file of tensors that is no dict
         raise ValueError(
             f"--init-from {src.model}: its weights do not fit its sidecar's network ({exc})"
         ) from None
+
+
+def unloadable(exc: BaseException) -> str:
+    """Why ``torch.load`` refused a file, in a few words (torch's own messages run to paragraphs)."""
+    if isinstance(exc, EOFError):
+        return "the file ends early"
+    if isinstance(exc, OSError):  # a truncated archive: a bare EINVAL
+        return f"{exc.strerror or exc}: a truncated file?"
+    text = " ".join(str(exc).split())
+    if isinstance(exc, pickle.UnpicklingError):  # weights_only's: its reason, not its advice
+        reason = text.partition("WeightsUnpickler error: ")[2].partition(" Check the documentation")[0]
+        return f"not a file of tensors: {reason or 'unpickling failed'}"
+    # its first sentence: "PytorchStreamReader failed reading zip archive: not a ZIP archive"
+    return text.partition(". ")[0]
 
 
 def union(own: list[Any] | None, theirs: list[Any] | None) -> list[Any] | None:
@@ -147,10 +177,20 @@ def union(own: list[Any] | None, theirs: list[Any] | None) -> list[Any] | None:
 
 
 def merge(record: dict[str, Any], src: Source) -> dict[str, Any]:
-    """The new sidecar's fields: ``train_seeds`` and ``train_workspaces`` the union of both models', ``init_from``."""
+    """The new sidecar's fields: ``train_seeds`` and ``train_workspaces`` the union of both models', ``gen1_sha256``
+    the digests of both models' rooms (:func:`~agents.common.envs.merge_gen1`; ``ValueError`` naming a room the
+    two saw with different detectors; null when neither has any), ``init_from``."""
+    own, theirs = record.get(GEN1), src.meta.get(GEN1)
+    try:
+        gen1 = None if own is None and theirs is None else merge_gen1([own or {}, theirs or {}])
+    except ValueError as exc:
+        raise ValueError(
+            f"--init-from {src.model}: this run's {GEN1} (first) and the source's disagree: {exc}"
+        ) from None
     return {
         **record,
         "train_seeds": union(record["train_seeds"], src.meta.get("train_seeds")),
         "train_workspaces": union(record["train_workspaces"], src.meta.get("train_workspaces")),
+        GEN1: gen1,
         "init_from": src.record(),
     }

@@ -27,6 +27,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from lcd.atomic import write_text_atomic
+
 SIDECAR_FORMAT = "lcd.agent/1"
 TOY_ID = "toy"  # agents.common.toy.ToyAdmissionEnv, not a registered id
 LEARNED = {  # agent name -> (algorithm, policy)
@@ -86,13 +88,16 @@ def _elapsed() -> dict[str, float]:
 
 def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
     """Write ``out/model.json``: ``record`` (:meth:`agents.common.args.CommonArgs.record`) plus format, the wall
-    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, commit, time."""
+    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, commit, time.
+
+    Atomically (:func:`lcd.atomic.write_text_atomic`): a failed write leaves the sidecar that was there, or none,
+    never a torn one, which the Makefile's learned-agents rules would take for a trained model."""
     meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(), "commit": code_commit(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     path = out / "model.json"
     try:
-        path.write_text(json.dumps(meta, indent=1))
-    except OSError as exc:  # a failed write names no file: name it
+        write_text_atomic(path, json.dumps(meta, indent=1))
+    except OSError as exc:  # name model.json, not the temporary file beside it
         raise OSError(exc.errno, exc.strerror, str(path)) from exc
     return path
 

@@ -74,18 +74,10 @@ def damaged_sidecar(tmp_path) -> str:
     return str(tmp_path / "m")
 
 
-def full_disk(tmp_path) -> str:
-    (tmp_path / "toy").mkdir()
-    (tmp_path / "toy" / "model.json").symlink_to("/dev/full")  # the sidecar's write gets a real ENOSPC
-    return str(tmp_path / "toy")
-
-
 CASES = {  # name -> (argv from tmp_path, exit status, the one line lcd prints)
     "missing file": (lambda t: ["kb", "info", str(t / "nowhere")], 1, "lcd kb: error: {t}/nowhere: not a knowledge base ({t}/nowhere/kb.sqlite is missing)"),
     "bad JSON": (lambda t: ["run", "--agent", damaged_sidecar(t), "--preset", "tiny"], 1,
                  "lcd run: error: {t}/m/model.json: not an lcd agent sidecar (format 'lcd.agent/1', agent 'nope')"),
-    "full disk": (lambda t: [*TOY_TRAIN, "--out", full_disk(t)], 1,
-                  "lcd train: error: {t}/toy/model.json: No space left on device"),
     "usage": (lambda t: ["train", "--agent", "reinforce", "--timesteps", "abc"], 2,
               "lcd train: error: argument --timesteps: invalid int value: 'abc'"),
 }  # fmt: skip
@@ -94,13 +86,29 @@ CASES = {  # name -> (argv from tmp_path, exit status, the one line lcd prints)
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_the_installed_command_exits_with_its_status_and_one_line_no_traceback(case, tmp_path):
     """Runtime failures exit 1 and usage errors 2, each with one ``lcd ...: error:`` line on stderr, no traceback."""
-    if case == "full disk" and not os.path.exists("/dev/full"):
-        pytest.skip("needs /dev/full (writes fail with ENOSPC)")
     argv, status, line = CASES[case]
     out = lcd(*argv(tmp_path))
     assert out.returncode == status and "Traceback" not in out.stderr, out.stderr
     ours = [x for x in out.stderr.splitlines() if x.startswith("lcd")]
     assert ours == [line.format(t=tmp_path)], out.stderr
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (writes fail with ENOSPC)")
+def test_a_full_disk_exits_1_naming_the_sidecar_and_leaves_none(tmp_path, capsys):
+    """The sidecar is written to a temporary file beside it (lcd.atomic, named after the process) and renamed:
+    that file on /dev/full gets a real ENOSPC, and no model.json is left for make to take for a trained model."""
+    out = tmp_path / "toy"
+    out.mkdir()
+    (out / f".model.json.{os.getpid()}.tmp").symlink_to("/dev/full")
+    assert main([*TOY_TRAIN, "--out", str(out)]) == 1
+    assert (
+        one_error_line(capsys, "train")
+        == f"lcd train: error: {out / 'model.json'}: No space left on device\n"
+    )
+    left = sorted(p.name for p in out.iterdir())
+    assert "model.pt" in left and not [
+        n for n in left if "model.json" in n
+    ]  # no sidecar, the temporary removed
 
 
 def test_version_prints_the_distributions_version(capsys):

@@ -17,6 +17,7 @@ import torch
 
 from agents import dvrl, imitation, reinforce
 from agents.cli import build_parser, main
+from agents.common import init_from
 from agents.common.init_from import resolve, union
 from agents.common.networks import CandidateScorer
 from agents.common.sidecar import check_held_out, model_for_seed
@@ -96,9 +97,10 @@ def test_reinforce_starts_from_the_saved_weights_and_names_them(tmp_path):
     assert meta["init_from"] == {
         "path": str(src / "model.pt"), "set": None, "agent": "reinforce", "commit": source["commit"],
         "sha256": hashlib.sha256((src / "model.pt").read_bytes()).hexdigest(),
-        "train_seeds": None, "train_workspaces": None,
+        "train_seeds": None, "train_workspaces": None, "gen1_sha256": None,
     }  # fmt: skip
     assert meta["commit"] and meta["train_seeds"] is None  # toy from toy: no seeds on either side
+    assert meta["gen1_sha256"] is None  # nor any detector
     assert "init_from" not in json.loads((tmp_path / "b" / "model.json").read_text())
 
 
@@ -234,3 +236,62 @@ def test_init_from_is_a_flag_of_the_scorer_trainers_only(tmp_path, capsys):
     for agent in ("ppo-set", "imitation"):
         assert main(["train", "--agent", agent, "--init-from", str(src)]) == 2
         assert f"--init-from: not an option of agent {agent}" in capsys.readouterr().err
+
+
+def test_the_sidecar_unites_both_models_gen1_digests_and_a_room_with_two_is_refused(tmp_path):
+    """``gen1_sha256`` names every room either model trained in, as ``train_seeds`` every seed; a source without
+    the field (a sidecar older than it) adds nothing, and ``init_from.gen1_sha256`` says so (null)."""
+    a, b, c = "a" * 64, "b" * 64, "c" * 64
+    src = toy_model(reinforce, tmp_path / "src")
+    theirs = {"5/corridor": c, "0/corridor": a}
+    edit_sidecar(
+        src, env_id="LCD-Tiny-v1", train_seeds=[5, 0], train_workspaces=["corridor"], gen1_sha256=theirs
+    )
+    net = lambda f, s: CandidateScorer(f, s, 64)  # noqa: E731
+    args = reinforce.Args(
+        out=str(tmp_path / "a"), init_from=str(src), cache_dir=str(tmp_path / "cache"), **TINY_V1
+    )
+    meta = json.loads(
+        train_scorer(args, net, no_updates).sidecar.read_text()
+    )  # no episode, no room of its own
+    assert meta["gen1_sha256"] == {"0/corridor": a, "5/corridor": c}  # sorted by room
+    assert meta["init_from"]["gen1_sha256"] == theirs
+    own = {"train_seeds": [0, 1], "train_workspaces": ["living_room"], "gen1_sha256": {"1/living_room": b}}
+    merged = init_from.merge(own, init_from.source(src, ["living_room"]))
+    assert merged["gen1_sha256"] == {"0/corridor": a, "1/living_room": b, "5/corridor": c}
+    assert list(merged) == list(own) + ["init_from"]  # the field stays where the run's record has it
+    edit_sidecar(src, gen1_sha256={"1/living_room": c})  # the same room, another detector
+    with pytest.raises(ValueError, match=rf"src/model.pt: .*room 1/living_room: two generation-1 detectors, {b} "
+                                         rf"and then {c}"):  # fmt: skip
+        init_from.merge(own, init_from.source(src, ["living_room"]))
+    older = json.loads((src / "model.json").read_text())
+    del older["gen1_sha256"]  # as the sidecars under agents/models/
+    (src / "model.json").write_text(json.dumps(older))
+    merged = init_from.merge(own, init_from.source(src, ["living_room"]))
+    assert merged["gen1_sha256"] == own["gen1_sha256"] and merged["init_from"]["gen1_sha256"] is None
+    toy = {**own, "gen1_sha256": None}  # a toy run from a toy model: no detector on either side
+    assert init_from.merge(toy, init_from.source(src, ["living_room"]))["gen1_sha256"] is None
+    edit_sidecar(src, gen1_sha256=["1/living_room"])
+    with pytest.raises(ValueError, match=r"its sidecar's gen1_sha256 is \['1/living_room'\], not an object"):
+        init_from.source(src, ["living_room"])
+
+
+@pytest.mark.parametrize(
+    "damage, why",
+    [("garbage", "(not a file of tensors: "), ("truncated", "(Invalid argument: a truncated file?)"),
+     ("empty", "(the file ends early)"), ("head", "(PytorchStreamReader failed reading zip archive: not a ZIP")],
+)  # fmt: skip
+def test_a_damaged_model_file_exits_1_naming_it(tmp_path, capsys, damage, why):
+    src = toy_model(reinforce, tmp_path / "src")
+    model = src / "model.pt"
+    data = model.read_bytes()
+    cut = {"garbage": b"not a torch file\n" * 8, "truncated": data[: len(data) // 2], "empty": b"",
+           "head": data[:10]}  # fmt: skip
+    model.write_bytes(cut[damage])
+    rc = main(["train", "--agent", "reinforce", "--env", "toy", "--init-from", str(src), "--timesteps", "2",
+               "--max-candidates", str(K), "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress-bar",
+               "--no-tensorboard", "--out", str(tmp_path / "a")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(f"lcd train: error: --init-from {model}: not a saved state_dict {why}"), err
+    assert not (tmp_path / "a").exists()  # refused before anything is written
