@@ -141,6 +141,9 @@ def collect(args: Args, parts: EpisodeParts | None = None, log: dict[str, Any] |
                 break
             key = (seed, options["workspace"], options["test_group"])
             saved = parts.load(key) if parts is not None and room + drives <= args.timesteps else None
+            if parts is not None and saved is not None and len(saved[0]) != drives:
+                raise ValueError(f"{parts.path(*key)}: {len(saved[0])} drives, this run collects {drives} an "
+                                 f"episode; remove {parts.folder} to collect afresh")  # fmt: skip
             if saved is not None:
                 observations += saved[0]
                 labels += saved[1]

@@ -185,7 +185,9 @@ def test_a_fit_from_saved_drives_is_the_fit_that_collected_them(gen1_cache, tmp_
                                              out=str(tmp_path / "swapped"), **common))  # fmt: skip
     fresh = imitation.train(imitation.Args(workspace="conference_room,living_room", out=str(tmp_path / "fresh"),
                                            **common))  # fmt: skip
-    assert file_sha256(swapped.model) == file_sha256(fresh.model) != file_sha256(fitted.model)  # the run's order
+    assert (
+        file_sha256(swapped.model) == file_sha256(fresh.model) != file_sha256(fitted.model)
+    )  # the run's order
     assert json.loads((folds / "drives.json").read_text())["commits"] == [meta["commit"]]
 
 
@@ -237,3 +239,22 @@ def test_an_interrupted_collection_resumes_from_its_episode_parts(gen1_cache, tm
     other = dataclasses.replace(args, target="oracle")
     with pytest.raises(ValueError, match="drives.parts: episodes collected under another spec"):
         imitation.train(other)
+
+
+def test_episode_parts_of_another_drive_count_are_refused(gen1_cache, tmp_path):
+    """A part that holds other than the run's drives per episode (the spec leaves rounds unset, so the env id's
+    default decides: parts from code with another default) is refused, the folder named."""
+    import numpy as np
+
+    from agents import imitation
+
+    args = imitation.Args(preset="tiny", protocol="v1", workspace="living_room", train_seeds=(0,),
+                          eval_seeds=(EVAL_SEED,), lifelong=FAST, cache_dir=gen1_cache, out=str(tmp_path),
+                          target="oracle-touch", epochs=5, progress_bar=False, tensorboard=False)  # fmt: skip
+    imitation.train(args)  # LCD-Tiny-v1's 2 drives an episode
+    part = tmp_path / "drives.parts" / "seed0-living_room-group1.npz"
+    with np.load(part) as data:
+        arrays = {k: data[k][:1] if data[k].ndim else data[k] for k in data.files}
+    np.savez_compressed(part, **arrays)
+    with pytest.raises(ValueError, match="1 drives, this run collects 2 an episode; remove .*drives.parts"):
+        imitation.train(args)
