@@ -5,7 +5,8 @@
 - ``backends.py``: where a comparison's episodes run (in-process, a process pool, Ray).
 - ``compare.py``: agents x datasets x seeds -> episode records (resumable, with provenance), the
   summary, its table and plots.
-- ``stats.py``: the paired tests over clusters (sign-flip p, Holm, bootstrap intervals, the gap share).
+- ``stats.py``: the paired tests over clusters (sign-flip p, Holm, bootstrap intervals, the gap share),
+  Student's t interval (the per-kind table).
 - ``learned.py``: the tables for learned agents: learned vs controls (Holm's family), the other score,
   the gap share to a control, the gains per workspace kind.
 - ``admissions.py``: admission precision and recall per generation, its table and ``admissions.png``.

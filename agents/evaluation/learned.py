@@ -15,10 +15,11 @@ summary. What it adds depends on the records alone, so ``lcd compare`` and
   (``other_score``), the per-kind gains when the datasets span more than one
   workspace kind (``per_kind``) and the admissions per generation
   (``admissions``, :mod:`agents.evaluation.admissions`).
-- **the gap share** (with a ``control``): for every learned agent (every
-  agent but the reference and the control when none is learned), the share of
-  the control's gain over the reference that the agent's gain is
-  (:func:`agents.evaluation.stats.gap_share`).
+- **the gap share** (with a ``control``, not the reference): for every
+  learned agent but the control (every agent but the reference and the
+  control when no other is learned), the share of the control's gain over the
+  reference that the agent's gain is, over the (dataset, seed) episodes the
+  three share (:func:`gap_shares`, :func:`agents.evaluation.stats.gap_share`).
 
 A summary of LCD-v0 baselines with the F-score and no control gets none of
 these keys: its outputs are byte for byte those of the comparison before them
@@ -33,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.evaluation.stats import EpisodeKey, bootstrap_ci, cluster_differences, cluster_of, gap_share
+from agents.evaluation.stats import EpisodeKey, cluster_differences, cluster_of, gap_share, t_interval
 
 __all__ = ["SCORES", "default_score", "extend", "families", "is_learned", "markdown", "protocol_of"]
 
@@ -79,7 +80,14 @@ def _kind_name(code: str) -> str:
 
 
 def per_kind(scores: Mapping[str, Mapping[EpisodeKey, float]], reference: str) -> list[dict[str, Any]]:
-    """Per workspace kind and agent: its mean gain over ``reference`` over the kind's clusters, BCa interval."""
+    """Per workspace kind and agent: its mean gain over ``reference`` over the kind's clusters, t interval.
+
+    A kind has a handful of clusters (3 rooms at v1, one per evaluation seed),
+    too few for the bootstrap (a BCa "95 %" interval over 2 or 3 clusters
+    covers the true mean about half to three quarters of the time): the
+    interval is Student's t over the clusters (:func:`agents.evaluation.stats.t_interval`),
+    none for fewer than two.
+    """
     rows = []
     codes = list(dict.fromkeys(cluster_of(d, s)[0] for d, s in scores[reference]))
     for code in codes:
@@ -89,7 +97,7 @@ def per_kind(scores: Mapping[str, Mapping[EpisodeKey, float]], reference: str) -
             diff = cluster_differences({k: v for k, v in values.items() if cluster_of(*k)[0] == code},
                                        scores[reference])  # fmt: skip
             d = np.array(list(diff.values()))
-            lo, hi = bootstrap_ci(d)
+            lo, hi = t_interval(d)
             rows.append({"kind": _kind_name(code), "agent": agent, "clusters": len(d),
                          "mean": float(d.mean()) if len(d) else math.nan, "ci95_low": lo, "ci95_high": hi})  # fmt: skip
     return rows
@@ -98,13 +106,21 @@ def per_kind(scores: Mapping[str, Mapping[EpisodeKey, float]], reference: str) -
 def gap_shares(
     scores: Mapping[str, Mapping[EpisodeKey, float]], reference: str, control: str, agents: Sequence[str]
 ) -> list[dict[str, Any]]:
-    """For each of ``agents``: the share of ``control``'s gap over ``reference`` it closes, over shared clusters."""
-    gap = cluster_differences(scores[control], scores[reference])
+    """For each of ``agents``: the share of ``control``'s gap over ``reference`` it closes.
+
+    Over the (dataset, seed) episodes that the agent, the control and the
+    reference all have: both gains are averaged within each cluster over the
+    same episodes (a cluster's gains never cover different datasets), then
+    paired over the clusters (:func:`agents.evaluation.stats.gap_share`).
+    """
+    ref, ctl = scores[reference], scores[control]
     rows = []
     for agent in agents:
-        own = cluster_differences(scores[agent], scores[reference])
-        common = [c for c in own if c in gap]
-        res = gap_share([own[c] for c in common], [gap[c] for c in common])
+        values = scores[agent]
+        keys = [k for k in values if k in ctl and k in ref]
+        own = cluster_differences({k: values[k] for k in keys}, ref)
+        gap = cluster_differences({k: ctl[k] for k in keys}, ref)  # the same clusters as ``own``
+        res = gap_share(list(own.values()), list(gap.values()))
         rows.append({"agent": agent, "clusters": res.clusters, "agent_gain": res.agent_gain,
                      "control_gain": res.control_gain, "share": res.share, "ci95_low": res.ci_low,
                      "ci95_high": res.ci_high})  # fmt: skip
@@ -155,10 +171,12 @@ def extend(
         if rows:
             summary["admissions"] = rows
     if control is not None:
+        if control == ref:
+            raise ValueError(f"the gap share's control {control!r} is the reference: name another agent")
         for name in (ref, control):
             if name not in scores:
                 raise ValueError(f"the gap share needs episodes of {name!r}; agents: {', '.join(scores)}")
-        learned = [a for a in summary["agents"] if fams.get(a) == LEARNED]
+        learned = [a for a in summary["agents"] if fams.get(a) == LEARNED and a != control]
         agents = learned or [a for a in summary["agents"] if a not in (ref, control)]
         summary["control"] = control
         summary["gap_share"] = gap_shares(scores, ref, control, agents)
@@ -189,8 +207,10 @@ def _score_name(score: str) -> str:
 def _per_kind_markdown(summary: Mapping[str, Any]) -> list[str]:
     ref = summary["reference"]
     lines = ["", f"Per workspace kind ({_score_name(summary['score'])}, points): each agent's mean gain over "
-             f"`{ref}` over the kind's clusters and its paired bootstrap 95 % interval (BCa). A set of "
-             "leave-one-kind-out folds plays each kind with the fold that held it out:", "",
+             f"`{ref}` over the kind's clusters and its Student's t 95 % interval over them (mean +- "
+             "t(n - 1, 0.975) sd / sqrt(n), none for fewer than 2 clusters; a kind has too few clusters for "
+             "the bootstrap). A set of leave-one-kind-out folds plays each kind with the fold that held it out:",
+             "",
              "| kind | agent | clusters | mean gain | 95 % interval |", "|---|---|---|---|---|"]  # fmt: skip
     for r in summary["per_kind"]:
         lines.append(
@@ -203,8 +223,9 @@ def _gap_markdown(summary: Mapping[str, Any]) -> list[str]:
     ref, control = summary["reference"], summary["control"]
     lines = ["", f"Share of the gap between `{ref}` and `{control}` that each agent closes "
              f"({_score_name(summary['score'])}): mean over clusters of (agent - {ref}) / mean over clusters of "
-             f"({control} - {ref}); 0 is `{ref}`, 1 is `{control}`. Paired bootstrap 95 % interval (BCa) over "
-             "the clusters all three share, both means over the same resample:", "",
+             f"({control} - {ref}), over the (dataset, seed) episodes all three share; 0 is `{ref}`, 1 is "
+             f"`{control}`. Paired bootstrap 95 % interval (BCa) over those clusters, both means over the "
+             "same resample:", "",
              "| agent | clusters | agent gain | control gain | share | 95 % interval |",
              "|---|---|---|---|---|---|"]  # fmt: skip
     if not summary["gap_share"]:

@@ -104,14 +104,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--control",
         default=None,
         metavar="NAME",
-        help="an agent (e.g. oracle-touch): add the share of its gap over the reference that each "
-        "learned agent closes",
+        help="an agent other than the reference (e.g. oracle-touch): add the share of its gap over the "
+        "reference that each learned agent (the control aside) closes",
     )
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.control is not None and args.control == args.reference:  # a usage error (2), as lcd compare's
+        parser.error(
+            f"--control {args.control!r} is the reference (--reference {args.reference!r}): the gap share is "
+            "the control's gain over the reference; name another agent (e.g. oracle-touch)"
+        )
     agents = [a.strip() for a in args.agents.split(",") if a.strip()] if args.agents else None
     try:
         files = report(args.out, args.to, args.reference, args.score, agents, args.control)

@@ -14,6 +14,8 @@ the clusters are the units of every test here.
 - :func:`bootstrap_ci`: the paired bootstrap interval of the mean difference
   over clusters, BCa by default (bias-corrected and accelerated, Efron and
   Tibshirani 1993, 14.3), percentile on request.
+- :func:`t_interval`: Student's t interval of a mean, for a handful of
+  clusters (2 or 3, where the bootstrap's intervals are far too narrow).
 - :func:`compare_to_reference`: all of them for every agent against one reference.
 - :func:`gap_share`: the share of a control's gain over the reference that
   an agent's gain is, with its paired bootstrap interval over clusters.
@@ -38,6 +40,7 @@ __all__ = [
     "gap_share",
     "holm",
     "sign_flip_p",
+    "t_interval",
 ]
 
 EXACT_MAX = 16  # clusters up to which the sign-flip test enumerates every pattern (2^16 = 65,536)
@@ -186,6 +189,27 @@ def bootstrap_ci(
     boot = d[rng.integers(0, len(d), size=(n_resamples, len(d)))].mean(axis=1)
     jack = (d.sum() - d) / (len(d) - 1)  # leave-one-out means
     return _interval(float(d.mean()), boot, jack, level, method)
+
+
+def t_interval(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Student's t ``level`` interval of ``mean(values)``: ``mean -+ t_{n-1, (1 + level) / 2} sd / sqrt(n)``.
+
+    ``sd`` is the sample standard deviation (``n - 1``); NaN for fewer than
+    two values. Exact for normal values of unknown variance, whatever ``n``;
+    the bootstrap's intervals over 2 or 3 clusters cover far less than they
+    claim (a resample of 2 clusters has 3 distinct means).
+    """
+    from scipy.stats import t
+
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"confidence level must be in (0, 1), got {level}")
+    d = _as_1d(values, "t_interval")
+    n = len(d)
+    if n < 2:
+        return math.nan, math.nan
+    half = float(t.ppf((1.0 + level) / 2, n - 1)) * float(d.std(ddof=1)) / math.sqrt(n)
+    mean = float(d.mean())
+    return mean - half, mean + half
 
 
 def _ratio_of_means(num: np.ndarray, den: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from agents.evaluation.compare import EpisodeSpec, summarise, table_markdown
+from agents.evaluation.learned import gap_shares, per_kind
 from agents.evaluation.report import main, read_records, report
 from agents.evaluation.stats import bootstrap_ci, holm, sign_flip_p
 
@@ -142,3 +143,97 @@ def test_holm_runs_over_the_learned_agents_the_controls_apart(tmp_path):
     text = table_markdown(summary)
     assert "Holm's adjusted p over the 1 learned agents (`runs/agents/rf-cv`), the 2 controls" in text
     assert set(summarise(records)) == {"agents", "datasets", "cells", "overall", "reference", "score"}
+
+
+LEARNED = "runs/agents/rf-cv"  # a learned agent: named by its path
+T1 = math.tan(0.475 * math.pi)  # t(1, 0.975) = tan(pi (p - 1/2)), Cauchy's quantile: 12.7062
+T2 = 0.95 / math.sqrt(2 * 0.975 * 0.025)  # t(2, 0.975) = (2p - 1) / sqrt(2 p (1 - p)): 4.3027
+
+
+def _f(agent: str, dataset: str, seed: int, f: float) -> dict:
+    """An old lcd's episode record (no provenance: LCD-v0) of test F ``f``."""
+    return {"agent": agent, "seed": seed, "dataset": dataset, "initial": {"f_score": 30.0},
+            "steps": [{"f_score": f, "admitted": 3, "admitted_real": None}], "return": f - 30.0,
+            "test": {"precision": 50.0, "recall": 40.0, "f_score": f}}  # fmt: skip
+
+
+def test_gap_share_averages_both_gains_over_the_same_episodes():
+    # paper 40 everywhere; the control 42 on LR-1, 50 on LR-2; the agent only LR-1, at 42: where both have
+    # episodes it equals the control, so it closes the whole gap (1.0), not 2 / 6 of the control's LR mean
+    records = [_f("paper", d, s, 40.0) for d in ("LR-1", "LR-2") for s in (0, 1)]
+    records += [
+        _f("oracle-touch", d, s, 42.0 if d == "LR-1" else 50.0) for d in ("LR-1", "LR-2") for s in (0, 1)
+    ]
+    records += [_f(LEARNED, "LR-1", s, 42.0) for s in (0, 1)]
+    summary = summarise(records, control="oracle-touch")
+    (row,) = summary["gap_share"]
+    assert row["agent"] == LEARNED and row["clusters"] == 2
+    assert (row["agent_gain"], row["control_gain"]) == (2.0, 2.0)
+    assert (row["share"], row["ci95_low"], row["ci95_high"]) == pytest.approx((1.0, 1.0, 1.0))
+    assert "| +1.00 | [+1.00, +1.00] |" in table_markdown(summary)
+    scores = {a: {(r["dataset"], r["seed"]): r["test"]["f_score"] for r in records if r["agent"] == a}
+              for a in ("paper", "oracle-touch", LEARNED)}  # fmt: skip
+    assert gap_shares(scores, "paper", "oracle-touch", [LEARNED]) == summary["gap_share"]
+    # the paired tests pair each agent with paper on (dataset, seed) first, then average per cluster
+    assert summary["overall"][LEARNED]["cluster_diff"] == 2.0
+    assert summary["overall"]["oracle-touch"]["cluster_diff"] == 6.0
+
+
+def test_paired_tests_pair_on_dataset_and_seed_before_the_cluster_mean():
+    # paper lacks LR-2 of seed 0: the agent's LR-2 there (60) is left out, not averaged into the cluster
+    records = [_f("paper", "LR-1", 0, 40.0), _f("paper", "LR-1", 1, 40.0), _f("paper", "LR-2", 1, 30.0)]
+    records += [_f("oracle", "LR-1", 0, 42.0), _f("oracle", "LR-2", 0, 60.0), _f("oracle", "LR-1", 1, 43.0),
+                _f("oracle", "LR-2", 1, 35.0)]  # fmt: skip
+    o = summarise(records)["overall"]["oracle"]
+    assert (o["clusters"], o["pairs"], o["cluster_diff"]) == (2, 3, pytest.approx((2.0 + 4.0) / 2))
+
+
+def test_per_kind_interval_is_students_t_over_the_kinds_clusters():
+    records = [_f("paper", d, s, 40.0) for d in ("LR-1", "CR-1") for s in (0, 1, 2)]
+    gains = {("LR-1", 0): 1.0, ("LR-1", 1): 2.0, ("LR-1", 2): 4.0, ("CR-1", 0): 0.5, ("CR-1", 1): 1.5}
+    records += [_f(LEARNED, d, s, 40.0 + g) for (d, s), g in gains.items()]
+    scores = {a: {(r["dataset"], r["seed"]): r["test"]["f_score"] for r in records if r["agent"] == a}
+              for a in ("paper", LEARNED)}  # fmt: skip
+    rows = {r["kind"]: r for r in per_kind(scores, "paper")}
+    half = T2 * math.sqrt(7 / 3) / math.sqrt(3)  # t(2, 0.975) sd / sqrt(3) of [1, 2, 4]
+    lr = rows["living_room"]
+    assert lr["clusters"] == 3 and lr["mean"] == pytest.approx(7 / 3)
+    assert (lr["ci95_low"], lr["ci95_high"]) == pytest.approx((7 / 3 - half, 7 / 3 + half))
+    cr = rows["conference_room"]  # [0.5, 1.5]: sd / sqrt(2) = 0.5
+    assert (cr["ci95_low"], cr["ci95_high"]) == pytest.approx((1.0 - T1 / 2, 1.0 + T1 / 2))
+    one = per_kind({"paper": scores["paper"], LEARNED: {("LR-1", 0): 41.0, ("CR-1", 0): 41.0}}, "paper")
+    assert all(r["clusters"] == 1 and math.isnan(r["ci95_low"]) and math.isnan(r["ci95_high"]) for r in one)
+    summary = summarise(records, score="f_score")
+    summary["per_kind"] = per_kind(scores, "paper")  # what a v1 summary holds; the caption says the method
+    text = table_markdown(summary)
+    assert "its Student's t 95 % interval over them (mean +- t(n - 1, 0.975) sd / sqrt(n)" in text
+    assert f"| living_room | {LEARNED} | 3 | +2.33 | [{7 / 3 - half:+.2f}, {7 / 3 + half:+.2f}] |" in text
+
+
+def test_the_control_is_no_reference_and_no_learned_agent_of_its_own_table(tmp_path, capsys):
+    records = [_f(a, d, s, 40.0 + shift) for a, shift in (("paper", 0.0), ("oracle-touch", 4.0), (LEARNED, 2.0),
+               ("runs/agents/ppo-cv", 3.0)) for d in ("LR-1", "CR-1") for s in (0, 1)]  # fmt: skip
+    for rec in records:
+        path = EpisodeSpec(rec["agent"], rec["dataset"], rec["seed"]).path(tmp_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(rec))
+    with pytest.raises(SystemExit) as exc:  # a usage error, as lcd compare's
+        main([str(tmp_path), "--control", "paper"])
+    assert exc.value.code == 2
+    assert "--control 'paper' is the reference (--reference 'paper')" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main([str(tmp_path), "--reference", "oracle-touch", "--control", "oracle-touch"])
+    assert exc.value.code == 2 and "--control 'oracle-touch' is the reference" in capsys.readouterr().err
+    assert not (tmp_path / "summary.json").exists()
+    with pytest.raises(ValueError, match="control 'paper' is the reference"):
+        summarise(records, control="paper")
+    learned_control = summarise(records, control="runs/agents/ppo-cv")  # a learned agent as the control
+    assert [r["agent"] for r in learned_control["gap_share"]] == [LEARNED]
+    assert learned_control["gap_share"][0]["share"] == pytest.approx(2 / 3)
+    alone = [r for r in records if r["agent"] != LEARNED]  # the control the only learned agent: the others
+    assert [r["agent"] for r in summarise(alone, control="runs/agents/ppo-cv")["gap_share"]] == [
+        "oracle-touch"
+    ]
+    assert main([str(tmp_path), "--control", "oracle-touch"]) == 0
+    rows = json.loads((tmp_path / "summary.json").read_text())["gap_share"]
+    assert {r["agent"]: r["share"] for r in rows} == pytest.approx({LEARNED: 0.5, "runs/agents/ppo-cv": 0.75})

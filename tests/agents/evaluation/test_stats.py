@@ -17,6 +17,7 @@ from agents.evaluation.stats import (
     gap_share,
     holm,
     sign_flip_p,
+    t_interval,
 )
 
 ARRAYS = [
@@ -25,6 +26,9 @@ ARRAYS = [
     np.array([1.0, 1.0, 1.0, 2.0, -2.0, 3.0, -1.0, 0.5, 0.5, 4.0]),  # ties among |differences|
     np.random.default_rng(3).normal(0.8, 2.0, 16),
 ]
+
+T1 = math.tan(0.475 * math.pi)  # t(1, 0.975) = tan(pi (p - 1/2)), Cauchy's quantile: 12.7062
+T2 = 0.95 / math.sqrt(2 * 0.975 * 0.025)  # t(2, 0.975) = (2p - 1) / sqrt(2 p (1 - p)): 4.3027
 
 
 def _rng_kw(fn, seed: int) -> dict:
@@ -223,3 +227,23 @@ def test_gap_share_interval_matches_scipy_paired_bootstrap(seed, method, scipy_m
     assert res.share == pytest.approx(agent.mean() / control.mean())
     assert abs(res.ci_low - ref.low) < 0.1 * width and abs(res.ci_high - ref.high) < 0.1 * width
     assert gap_share(agent, control, n_resamples=20000, method=method, seed=1) == res  # seeded
+
+
+def test_t_interval_by_hand_and_against_scipy():
+    # [1, 2, 4]: mean 7/3, sd sqrt(7/3) -> half width T2 * 1.5275 / sqrt(3) = 3.7946
+    lo, hi = t_interval([1.0, 2.0, 4.0])
+    half = T2 * math.sqrt(7 / 3) / math.sqrt(3)
+    assert (lo, hi) == pytest.approx((7 / 3 - half, 7 / 3 + half), abs=1e-12)
+    assert (lo, hi) == pytest.approx((-1.4613, 6.1280), abs=1e-4)
+    # [0.5, 1.5]: mean 1, sd sqrt(1/2) -> 1 -+ T1 sqrt(1/2) / sqrt(2) = 1 -+ T1 / 2
+    assert t_interval([0.5, 1.5]) == pytest.approx((1 - T1 / 2, 1 + T1 / 2), abs=1e-12)
+    for d in (np.array([0.5, 1.5]), np.array([1.0, 2.0, 4.0]), *ARRAYS):
+        ref = sps.t.interval(0.95, len(d) - 1, loc=d.mean(), scale=sps.sem(d))
+        assert t_interval(d) == pytest.approx(ref, abs=1e-12)
+        assert t_interval(d, 0.9) == pytest.approx(
+            sps.t.interval(0.9, len(d) - 1, loc=d.mean(), scale=sps.sem(d)), abs=1e-12
+        )
+    assert all(math.isnan(v) for v in (*t_interval([3.0]), *t_interval([])))  # none for fewer than two
+    assert t_interval([2.0, 2.0, 2.0]) == (2.0, 2.0)
+    with pytest.raises(ValueError, match="confidence level"):
+        t_interval([1.0, 2.0], level=1.0)
