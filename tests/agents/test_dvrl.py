@@ -26,12 +26,7 @@ TOY = {"env": "toy", "max_candidates": K, "eval_freq": 0, "checkpoint_freq": 0, 
        "tensorboard": False}  # fmt: skip
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def admit_all_return(episodes: int = 300) -> float:

@@ -34,12 +34,7 @@ TINY_V1 = {"preset": "tiny", "protocol": "v1", "workspace": "living_room", "trai
            "tensorboard": False}  # fmt: skip
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def weights(folder: Path) -> dict[str, torch.Tensor]:

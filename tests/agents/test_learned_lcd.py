@@ -6,7 +6,6 @@ import dataclasses
 import json
 
 import pytest
-import torch
 
 from agents import dvrl, ppo, reinforce
 from agents.cli import main
@@ -18,12 +17,7 @@ FAST = {"threshold": 0.2, "retrain_iterations": 4, "filter_epochs": 1, "syntheti
 EVAL_SEED = 9  # held out from the seed pool [0, 1]; the env tests use it too, so its generation 1 is cached
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def lcd_args(trainer, gen1_cache: str, out: str, **kwargs):

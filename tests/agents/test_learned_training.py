@@ -24,13 +24,7 @@ TOY = {"env": "toy", "max_candidates": K, "eval_freq": 0, "checkpoint_freq": 0, 
 PPO_TOY = {"n_steps": 128, "batch_size": 64, "learning_rate": 1e-3, **TOY}
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Small networks train fastest on one thread (and the machine is shared)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def toy_return(policy: str, episodes: int = 300) -> float:

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import crashrun
 import pytest
-import torch
 
 
 @dataclass(frozen=True)
@@ -61,12 +59,3 @@ def reference(ctx, small_dataset, gen1_cache, tmp_path_factory) -> Reference:
     assert ref.trace.count("train.gen1") == crashrun.DET_CFG.gen1_iterations  # trained, not found cached
     assert sorted(p.name for p in ref.snapshots.iterdir()) == ["gen1", "gen2", "gen3"]
     return ref
-
-
-@pytest.fixture()
-def one_thread() -> Iterator[None]:
-    """In-process runs on one thread, as the children (the generation-1 cache key holds the count)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
