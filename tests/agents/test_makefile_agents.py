@@ -15,12 +15,16 @@ ROOT = Path(__file__).resolve().parents[2]
 def _train_lines(target: str, runs: Path) -> list[list[str]]:
     if shutil.which("make") is None:
         pytest.skip("make is not installed")
-    out = subprocess.run(["make", "-n", "-C", str(ROOT), target, "STAMP=Makefile", f"R={runs}"], capture_output=True,
+    stamp = runs / "installed"  # newer than pyproject.toml: make lists no install lines
+    stamp.touch()
+    out = subprocess.run(["make", "-n", "-C", str(ROOT), target, f"STAMP={stamp}", f"R={runs}"], capture_output=True,
                          text=True, check=True).stdout  # fmt: skip
     joined = out.replace("\\\n", " ")
     lines = []
     for line in joined.splitlines():
         for part in line.replace("||", ";").split(";"):
+            if " train " not in part or part.lstrip().startswith("#"):
+                continue
             words = shlex.split(part.replace("$train", "1,2").replace("$k", "0"))
             if "train" in words and "--agent" in words:
                 lines.append(words[words.index("train") + 1 :])
