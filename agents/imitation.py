@@ -40,6 +40,7 @@ from agents.common.drives import (
     Collected,
     EpisodeParts,
     collection_spec,
+    drives_file,
     file_sha256,
     load_drives,
     save_drives,
@@ -322,10 +323,8 @@ def _fit_and_save(args: Args, observations: list[dict[str, np.ndarray]], labels:
     agent.save(out / "model.pt")
     n_valid = sum(int((o["valid"] > 0.5).sum()) for o in observations)
     real = sum(int(lab.sum()) for lab in labels) / max(n_valid, 1)
-    source = (
-        Path(args.drives) / "drives.npz" if args.drives and Path(args.drives).is_dir() else Path(args.drives)
-    )
-    drives_from = {"path": str(source), "sha256": file_sha256(source)} if args.drives else None
+    source = drives_file(args.drives) if args.drives else None
+    drives_from = {"path": str(source), "sha256": file_sha256(source)} if source is not None else None
     sidecar = write_sidecar(out, args.record("model.pt", int(k), gen1_sha256=gen1, drives_from=drives_from,
                                              scorer=scorer.config,
                                              drives=len(observations), candidates=n_valid, real_share=real,

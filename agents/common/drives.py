@@ -13,6 +13,7 @@ leave-one-kind-out set or a one-seed model all fit from one collection.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 from collections import Counter
 from collections.abc import Sequence
@@ -21,13 +22,30 @@ from typing import Any
 
 import numpy as np
 
-from lcd.atomic import write_text_atomic
+from lcd.atomic import write_bytes_atomic, write_text_atomic
 
 DRIVES_FORMAT = "lcd.drives/1"
 KEYS = ("candidates", "valid", "state")  # the observation's arrays a fit reads
 
 Collected = tuple[list[dict[str, np.ndarray]], list[np.ndarray], np.ndarray, np.ndarray, dict[str, str]]
 """observations, labels (valid slots), training seed and workspace kind per drive, gen1 digest per room"""
+
+
+def _stacked(observations: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The observations' arrays a fit reads, stacked over drives."""
+    return {k: np.stack([o[k] for o in observations]) for k in KEYS}
+
+
+def _save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """``arrays`` as a compressed npz at ``path``, written atomically (whole or not at all)."""
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
+    write_bytes_atomic(path, buffer.getvalue())
+
+
+def drives_file(path: str | Path) -> Path:
+    """The drives.npz that ``path`` names: the file itself, or the one in a folder."""
+    return Path(path) / "drives.npz" if Path(path).is_dir() else Path(path)
 
 
 def collection_spec(env_id: str, env_kwargs: dict[str, Any], target: str) -> dict[str, Any]:
@@ -49,12 +67,9 @@ def save_drives(
     collection, its two test groups' episodes); returns the npz's path."""
     observations, labels, seeds, kinds, gen1 = collected
     out.mkdir(parents=True, exist_ok=True)
-    arrays = {k: np.stack([o[k] for o in observations]) for k in KEYS}
     path = out / "drives.npz"
-    tmp = out / "drives.tmp.npz"
-    arrays.update(labels=np.stack(labels), seeds=np.asarray(seeds), kinds=np.asarray(kinds).astype(str))
-    np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-    tmp.replace(path)
+    _save_npz(path, {**_stacked(observations), "labels": np.stack(labels), "seeds": np.asarray(seeds),
+                     "kinds": np.asarray(kinds).astype(str)})  # fmt: skip
     meta = {"format": DRIVES_FORMAT, "spec": spec, "drives": len(observations), "gen1_sha256": gen1,
             "commits": sorted(set(commits)), "per_room": per_room, "sha256": file_sha256(path)}  # fmt: skip
     write_text_atomic(out / "drives.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
@@ -75,7 +90,7 @@ def load_drives(
     changed since it was written, was collected under another spec, or lacks a
     room the run trains on.
     """
-    npz = Path(path) / "drives.npz" if Path(path).is_dir() else Path(path)
+    npz = drives_file(path)
     side = npz.with_suffix(".json")
     if not npz.is_file() or not side.is_file():
         raise ValueError(f"{path}: no drives.npz with its drives.json (written by imitation's collection)")
@@ -96,11 +111,11 @@ def load_drives(
                          f"recorded {meta['spec']}, this run {spec}")  # fmt: skip
     with np.load(npz, allow_pickle=False) as data:
         arrays = {k: data[k] for k in (*KEYS, "labels", "seeds", "kinds")}
-    rooms = {(int(s), str(k)) for s, k in zip(arrays["seeds"], arrays["kinds"], strict=True)}
-    missing = [f"{s}/{k}" for s in seeds for k in kinds if (s, k) not in rooms]
+    rooms_of = list(zip(arrays["seeds"].tolist(), arrays["kinds"].tolist(), strict=True))  # each drive's room
+    per_room = Counter(rooms_of)
+    missing = [f"{s}/{k}" for s in seeds for k in kinds if (s, k) not in per_room]
     if missing:
-        raise ValueError(f"{npz}: no drives of room(s) {', '.join(missing)} (it holds {len(rooms)} rooms)")
-    per_room = Counter(zip(arrays["seeds"].tolist(), arrays["kinds"].tolist(), strict=True))
+        raise ValueError(f"{npz}: no drives of room(s) {', '.join(missing)} (it holds {len(per_room)} rooms)")
     whole = int(meta.get("per_room") or max(per_room.values()))
     short = [f"{s}/{k} ({per_room[(s, k)]})" for s in seeds for k in kinds if per_room[(s, k)] < whole]
     if short:
@@ -109,7 +124,6 @@ def load_drives(
     # the run's plan order (seeds, then kinds, as it lists them; a room's drives as collected): the bits of a fit
     # depend on the order of its drives
     rank = {(s, k): i for i, (s, k) in enumerate((s, k) for s in seeds for k in kinds)}
-    rooms_of = list(zip(arrays["seeds"].tolist(), arrays["kinds"].tolist(), strict=True))
     keep = sorted((i for i, r in enumerate(rooms_of) if r in rank), key=lambda i: (rank[rooms_of[i]], i))
     observations = [{k: arrays[k][i] for k in KEYS} for i in keep]
     labels = [arrays["labels"][i] for i in keep]
@@ -147,12 +161,8 @@ class EpisodeParts:
     def save(self, key: tuple[int, str, int], observations: list[dict[str, np.ndarray]], labels: list[np.ndarray],
              gen1: str, commit: str) -> None:  # fmt: skip
         """Write one complete episode's drives (atomically: a part exists whole or not at all)."""
-        path = self.path(*key)
-        tmp = path.with_suffix(".tmp.npz")
-        arrays = {k: np.stack([o[k] for o in observations]) for k in KEYS}
-        arrays.update(labels=np.stack(labels), gen1=np.array(gen1), commit=np.array(commit))
-        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-        tmp.replace(path)
+        _save_npz(self.path(*key), {**_stacked(observations), "labels": np.stack(labels), "gen1": np.array(gen1),
+                                    "commit": np.array(commit)})  # fmt: skip
 
     def load(
         self, key: tuple[int, str, int]
