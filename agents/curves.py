@@ -126,6 +126,32 @@ def read_events(path: Path) -> dict[str, Series]:
     return out
 
 
+def _written_at(path: Path) -> tuple[float, str]:
+    """An event file's creation time from its name (``events.out.tfevents.<time>.<host>...``), then the name.
+
+    The name, not the file's mtime, which a copy or a checkout resets."""
+    field = path.name[len("events.out.tfevents.") :].split(".", 1)[0]
+    try:
+        return float(field), path.name
+    except ValueError:
+        raise ValueError(
+            f"{path}: not a TensorBoard event file name (no time after events.out.tfevents.)"
+        ) from None
+
+
+def merge_series(parts: Sequence[dict[str, Series]]) -> dict[str, Series]:
+    """The scalars of several event files of one run, oldest first: a step two files hold takes the later's value."""
+    merged: dict[str, dict[float, float]] = {}
+    for part in parts:
+        for tag, (steps, values) in part.items():
+            merged.setdefault(tag, {}).update(zip(steps.tolist(), values.tolist()))
+    out = {}
+    for tag, points in merged.items():
+        order = sorted(points)
+        out[tag] = (np.array(order), np.array([points[s] for s in order], float))
+    return out
+
+
 def read_csv(path: Path) -> dict[str, Series]:
     """The scalars of SB3's ``progress.csv``: each row's step is its ``time/timesteps`` (``time/epochs``)."""
     with path.open(newline="") as f:
@@ -146,9 +172,9 @@ def read_run(folder: Path) -> Run:
     """A run folder's sidecar and training log; ``ValueError`` naming the folder when it has no log."""
     meta, _ = read_sidecar(folder)
     where = log_dir(folder, meta["agent"])
-    events = sorted(where.glob("events.out.tfevents.*"), key=lambda p: p.stat().st_mtime) if where else []
+    events = sorted(where.glob("events.out.tfevents.*"), key=_written_at) if where else []
     if events:
-        return Run(folder, meta, read_events(events[-1]))
+        return Run(folder, meta, merge_series([read_events(e) for e in events]))
     if where is not None and (where / "progress.csv").is_file():
         return Run(folder, meta, read_csv(where / "progress.csv"))
     raise ValueError(

@@ -8,6 +8,7 @@ rolling mean of the event file's ``charts/episode_return``, read here without ``
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -98,6 +99,35 @@ def test_progress_csv_stands_in_for_a_missing_event_file_and_no_log_is_refused_b
     (tmp_path / "empty").mkdir()
     assert curves.main([str(tmp_path / "empty"), "--out", str(tmp_path / "c.png")]) == 1  # no model, no folds
     assert f"{tmp_path / 'empty'}: neither a saved model" in capsys.readouterr().err
+
+
+def test_every_event_file_of_a_run_is_read_in_the_order_of_its_name_not_its_mtime(toy_runs, tmp_path):
+    """A run resumed into the same log folder writes a second event file: both are read, and a step both hold
+    takes the later file's value (later by the time in its name; a copy resets mtimes)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    run = tmp_path / "rf"
+    shutil.copytree(toy_runs["reinforce"], run)
+    where = run / "tb" / "reinforce_1"
+    (first,) = where.glob("events.out.tfevents.*")
+    steps, values = event_scalars(toy_runs["reinforce"], curves.RETURN)
+    last = int(steps[-1])
+    writer = SummaryWriter(str(where), filename_suffix=".resumed")
+    writer.add_scalar(curves.RETURN, -7.0, last)  # overrides the first file's point at that step
+    writer.add_scalar(curves.RETURN, 123.0, last + 10)
+    writer.close()
+    (second,) = set(where.glob("events.out.tfevents.*")) - {first}
+    assert curves._written_at(second) > curves._written_at(first)
+    later = second.stat().st_mtime + 100.0
+    os.utime(first, (later, later))  # the older file now looks newer by mtime
+    got_steps, got_values = curves.read_run(run).scalars[curves.RETURN]
+    assert got_steps.tolist() == sorted({*steps.tolist(), last + 10})
+    assert got_values[-1] == 123.0 and got_values[-2] == -7.0
+    np.testing.assert_allclose(got_values[:-2], values[:-1], rtol=1e-6)
+    bad = where / "events.out.tfevents.notatime.host"
+    bad.write_bytes(b"")
+    with pytest.raises(ValueError, match="notatime.host: not a TensorBoard event file name"):
+        curves.read_run(run)
 
 
 def test_test_scores_and_a_set_of_folds(toy_runs, tmp_path):
