@@ -248,8 +248,10 @@ def checks(summary: dict[str, Any]) -> list[dict[str, Any]]:
         add("paper beats generation 1 on average (adaptation helps)", f"{g['mean']:+.1f}", g["mean"] > 0)
     rho = summary["dose_response"]["spearman"].get(SECONDARY_SCORE)
     if rho is not None:
+        # over n levels rho is 1 - 6 sum(d^2) / (n^3 - n): 5 levels with one adjacent swap make exactly 0.9,
+        # which scipy returns as 0.8999999999999998
         add(f"dose-response: Spearman rho (test F, admission precision) >= {SPEARMAN_MIN}", f"{rho:.2f}",
-            rho >= SPEARMAN_MIN)  # fmt: skip
+            rho >= SPEARMAN_MIN - 1e-9)  # fmt: skip
     f = summary["filter"]
     if f:
         diffs = [r["difference"] for r in f]

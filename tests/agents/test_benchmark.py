@@ -98,6 +98,19 @@ def test_checks_name_their_figure_and_bar(rng):
     assert checks["filterhelps"]["holds"] is True and "8 of 8, mean +5.0" in checks["filterhelps"]["measured"]
 
 
+def test_a_spearman_of_exactly_the_bar_holds(rng):
+    """Five levels with one adjacent pair swapped: rho is 1 - 6 * 2 / 120 = 0.9 exactly, not a float below it."""
+    recs = _benchmark(rng)
+    for r in recs:
+        if r["policy"] in ("noisy-oracle:0.1", "noisy-oracle:0.3"):
+            shift = -0.04 if r["policy"].endswith("0.1") else 0.04  # 0.1 now scores below 0.3, above 0.5
+            r["generations"][-1]["test"]["f_score"] += shift
+    s = evaluate(recs)
+    (check,) = [c for c in s["checks"] if c["check"].startswith("dose-response")]
+    assert s["dose_response"]["spearman"]["f_score"] == pytest.approx(0.9)
+    assert check["holds"] is True and check["measured"] == "0.90"
+
+
 def test_a_failing_bar_is_reported_as_failing(rng):
     recs = [r for r in _benchmark(rng) if r["policy"] != "paper-no-filter"]
     for r in recs:
