@@ -14,7 +14,7 @@ each; ``results/benchmark/eval/commands.sh`` runs them) and writes, under
   dose-response's Spearman rho; the filter per dataset beside the paper's
   Table 1; which validation score agrees best with the test score; and the
   checks, each with its figure and its bar.
-- ``summary.json``: the same numbers.
+- ``summary.json``: the same numbers; ``readme.md``: the README's two tables.
 - ``generations.png``, ``dose_response.png``, ``filter.png``.
 
 Runs no episode; needs neither the env nor a generation-1 cache.
@@ -345,13 +345,15 @@ def table_markdown(summary: dict[str, Any]) -> str:
 
 
 def write(summary: dict[str, Any], records: Sequence[dict[str, Any]], to: Path, command: str) -> list[Path]:
-    """``table.md``, ``summary.json`` and the figures into ``to``; their paths."""
+    """``table.md``, ``summary.json``, ``readme.md`` and the figures into ``to``; their paths."""
     from agents.benchmark_plots import dose_figure, filter_figure, generations_figure
+    from agents.benchmark_readme import readme_markdown
 
     to.mkdir(parents=True, exist_ok=True)
-    paths = [to / "table.md", to / "summary.json"]
+    paths = [to / "table.md", to / "summary.json", to / "readme.md"]
     paths[0].write_text(table_markdown(summary))
     paths[1].write_text(json.dumps(summary, indent=1, allow_nan=True))
+    paths[2].write_text(readme_markdown(summary))
     v = summary["variant"]
     shown = [
         r

@@ -154,6 +154,50 @@ def test_the_command_writes_table_summary_and_figures(rng, tmp_path, capsys):
     assert "| check | measured | holds |" in capsys.readouterr().out
 
 
+def _md_rows(text, first_cell):
+    """The cells of the markdown rows whose first cell is ``first_cell``."""
+    rows = [
+        [c.strip() for c in line.strip("|").split("|")] for line in text.splitlines() if line.startswith("| ")
+    ]
+    return [r for r in rows if r[0] == first_cell]
+
+
+def test_readme_md_holds_the_summarys_contrasts_and_filter_rows(rng, tmp_path):
+    _write(tmp_path / "eval", _benchmark(rng))
+    assert main([str(tmp_path / "eval")]) == 0
+    summary = json.loads((tmp_path / "eval" / "summary.json").read_text())
+    text = (tmp_path / "eval" / "readme.md").read_text()
+    f_by = {c["name"]: c for c in summary["contrasts"]["f_score"]}
+    for c in summary["contrasts"]["average_precision"]:
+        ((name, clusters, ap, ap_ci, ap_p, f, f_ci, f_p),) = _md_rows(text, c["name"])
+        assert int(clusters) == c["clusters"] and ap == f"{c['mean']:+.1f}"
+        assert ap_ci == f"[{c['ci_low']:+.1f}, {c['ci_high']:+.1f}]" and float(ap_p) == pytest.approx(
+            c["p_holm"], abs=5e-4, rel=0.05
+        )
+        assert f == f"{f_by[name]['mean']:+.1f}" and float(f_p) == pytest.approx(
+            f_by[name]["p_holm"], abs=5e-4, rel=0.05
+        )
+    ((*_, noise_ap, _, _, noise_f, _, _),) = _md_rows(
+        text, "noise floor (another retraining seed): paired sd"
+    )
+    assert noise_ap == f"sd {summary['noise_floor']['average_precision']['sd']:.2f}"
+    assert noise_f == f"sd {summary['noise_floor']['f_score']['sd']:.2f}"
+    assert "mean over 3 seeds per dataset" in text
+    for r in summary["filter"]:
+        ((_, off, on, diff, paper_off, paper_on, _),) = _md_rows(text, r["dataset"])
+        assert (off, on, diff) == (
+            f"{r['without']:.1f}",
+            f"{r['with']:.1f}",
+            f"{r['with'] - r['without']:+.1f}",
+        )
+        assert (float(paper_off), float(paper_on)) == PAPER_TABLE1[r["dataset"]]
+    ((_, off, on, diff, *_),) = _md_rows(text, "mean")
+    assert (
+        diff
+        == f"{np.mean([r['with'] for r in summary['filter']]) - np.mean([r['without'] for r in summary['filter']]):+.1f}"
+    )
+
+
 def test_bad_folders_and_records_are_refused_by_name(tmp_path, capsys):
     assert main([str(tmp_path)]) == 1
     assert "no records under" in capsys.readouterr().err
