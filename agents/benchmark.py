@@ -149,24 +149,30 @@ def noise_floor(
 def dose_response(
     idx: dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]], variant: str
 ) -> dict[str, Any]:
-    """Per noisy-oracle level: mean admission precision, final test F and AP; Spearman's rho over the levels."""
+    """Per noisy-oracle level: mean admission precision, final test F and AP; Spearman's rho over the levels.
+
+    Every level, and each control beside them (``controls``), is averaged over the same episodes: the
+    (dataset, seed) units that every level holds, so that a control run on more datasets (the paper's
+    policy on XX-2) is not drawn from other rooms than the levels."""
     from scipy.stats import spearmanr
 
-    levels: list[dict[str, Any]] = []
-    for (v, policy), recs in sorted(idx.items()):
-        if v != variant or not policy.startswith(NOISY):
-            continue
-        rs = list(recs.values())
-        levels.append({"policy": policy, "flip": float(policy[len(NOISY):]), "episodes": len(rs),
-                       "admission_precision": float(np.nanmean([_precision(r) for r in rs])),
-                       **{s: float(np.mean([_test(r, s) for r in rs])) for s in (SECONDARY_SCORE, PRIMARY_SCORE)}})  # fmt: skip
-    levels.sort(key=lambda x: x["flip"])
+    noisy = sorted(p for v, p in idx if v == variant and p.startswith(NOISY))
+    units = set.intersection(*(set(idx[(variant, p)]) for p in noisy)) if noisy else set()
+
+    def point(policy: str) -> dict[str, Any]:
+        rs = [r for u, r in sorted(idx[(variant, policy)].items()) if u in units]
+        return {"policy": policy, "episodes": len(rs), "admission_precision": float(np.nanmean([_precision(r) for r in rs])),
+                **{s: float(np.mean([_test(r, s) for r in rs])) for s in (SECONDARY_SCORE, PRIMARY_SCORE)}}  # fmt: skip
+
+    levels = sorted(({**point(p), "flip": float(p[len(NOISY) :])} for p in noisy), key=lambda x: x["flip"])
+    shared = [c for c in ("paper", *CONTROLS, "anti-oracle") if units & set(idx.get((variant, c), {}))]
+    controls = {c: point(c) for c in shared}
     rho: dict[str, float] = {}
     if len(levels) >= 3:
         x = [lv["admission_precision"] for lv in levels]
         for s in (SECONDARY_SCORE, PRIMARY_SCORE):
             rho[s] = float(spearmanr(x, [lv[s] for lv in levels]).statistic)
-    return {"levels": levels, "spearman": rho}
+    return {"levels": levels, "spearman": rho, "controls": controls}
 
 
 def filter_table(
@@ -310,11 +316,15 @@ def table_markdown(summary: dict[str, Any]) -> str:
                          f"{_c(c['sd'], '.2f')} | {_c(c['p'], '.4f')} | {_c(c['p_holm'], '.4f')} |")  # fmt: skip
     dose = summary["dose_response"]
     if dose["levels"]:
-        lines += ["", "Dose-response (noisy oracle: a share of the oracle's bits flipped):", "",
+        lines += ["", "Dose-response (noisy oracle: a share of the oracle's bits flipped; the controls below it on the "
+                  "episodes every level holds):", "",
                   "| flipped | episodes | admission precision % | test F | test AP |", "|---|---|---|---|---|"]  # fmt: skip
         for lv in dose["levels"]:
             lines.append(f"| {lv['flip']:g} | {lv['episodes']} | {lv['admission_precision']:.0f} | "
                          f"{lv[SECONDARY_SCORE]:.1f} | {lv[PRIMARY_SCORE]:.1f} |")  # fmt: skip
+        for c in dose.get("controls", {}).values():  # on the levels' episodes
+            lines.append(f"| {c['policy']} | {c['episodes']} | {_c(c['admission_precision'], '.0f')} | "
+                         f"{c[SECONDARY_SCORE]:.1f} | {c[PRIMARY_SCORE]:.1f} |")  # fmt: skip
         if dose["spearman"]:
             lines += ["", "Spearman's rho over the levels' means, against admission precision: "
                       + ", ".join(f"{_NAMES[k]} {v:.2f}" for k, v in dose["spearman"].items())]  # fmt: skip

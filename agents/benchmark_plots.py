@@ -30,7 +30,7 @@ def dose_figure(summary: dict[str, Any], path: Path, command: str) -> Path:
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     levels = summary["dose_response"]["levels"]
-    policies = {r["policy"]: r for r in summary["policies"]}
+    policies = summary["dose_response"].get("controls", {})  # on the levels' episodes
     for ax, score, title in zip(axes, (SECONDARY_SCORE, PRIMARY_SCORE), ("test F at 0.5", "test pixel AP")):
         if levels:
             x = [lv["admission_precision"] for lv in levels]

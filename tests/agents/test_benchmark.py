@@ -111,6 +111,26 @@ def test_a_spearman_of_exactly_the_bar_holds(rng):
     assert check["holds"] is True and check["measured"] == "0.90"
 
 
+def test_the_dose_responses_controls_are_on_the_levels_episodes(rng):
+    """The noisy levels ran on XX-1 only: the paper's point beside them is its mean there, not over XX-2 too."""
+    recs = [
+        r for r in _benchmark(rng) if not (r["policy"].startswith("noisy") and r["dataset"].endswith("-2"))
+    ]
+    s = evaluate(recs)
+    dose = s["dose_response"]
+    assert [lv["episodes"] for lv in dose["levels"]] == [12] * 5
+    assert list(dose["controls"]) == ["paper", "oracle-touch", "oracle", "anti-oracle"]
+    paper = [r for r in recs if r["policy"] == "paper" and r["variant"] == "v1"]
+    xx1 = [
+        100 * r["generations"][-1]["test"]["average_precision"] for r in paper if r["dataset"].endswith("-1")
+    ]
+    assert dose["controls"]["paper"]["episodes"] == 12
+    assert dose["controls"]["paper"]["average_precision"] == pytest.approx(np.mean(xx1))
+    all_paper = next(p for p in s["policies"] if p["policy"] == "paper")["average_precision"]
+    assert dose["controls"]["paper"]["average_precision"] != pytest.approx(all_paper)
+    assert "| paper | 12 |" in table_markdown(s)
+
+
 def test_a_failing_bar_is_reported_as_failing(rng):
     recs = [r for r in _benchmark(rng) if r["policy"] != "paper-no-filter"]
     for r in recs:
