@@ -98,7 +98,8 @@ def _scores(
 
 
 def _precision(rec: dict[str, Any]) -> float:
-    """Admission precision over the episode's drives (%): admitted candidates overlapping real change."""
+    """Admission precision of an episode (%): the mean over its drives of each drive's share of admitted
+    candidates that overlap real change (a drive of 1 admission weighs as one of 22)."""
     real = [g["admitted_real"] for g in rec["generations"][1:] if g.get("admitted_real") is not None]
     return 100.0 * float(np.mean(real)) if real else math.nan
 
@@ -211,17 +212,21 @@ def validation_agreement(
 def _policy_means(
     idx: dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]], variant: str
 ) -> list[dict[str, Any]]:
+    """Per policy, its scores over its own episodes (mean over clusters) and over the ``shared`` ones, the
+    (dataset, seed) units every policy of the variant holds, where the policies' means compare."""
+    mine = {p: recs for (v, p), recs in sorted(idx.items()) if v == variant}
+    shared = set.intersection(*(set(recs) for recs in mine.values())) if mine else set()
     rows = []
-    for (v, policy), recs in sorted(idx.items()):
-        if v != variant:
-            continue
+    for policy, recs in mine.items():
         clusters = {cluster_of(*u) for u in recs}
-        row: dict[str, Any] = {"policy": policy, "episodes": len(recs), "clusters": len(clusters)}
+        row: dict[str, Any] = {"policy": policy, "episodes": len(recs), "clusters": len(clusters),
+                               "shared_episodes": len(shared)}  # fmt: skip
         for s in (PRIMARY_SCORE, SECONDARY_SCORE):
-            per: dict[tuple[str, int], list[float]] = defaultdict(list)
-            for u, r in recs.items():
-                per[cluster_of(*u)].append(_test(r, s))
-            row[s] = float(np.mean([np.mean(x) for x in per.values()]))
+            for key, units in ((s, set(recs)), (f"{s}_shared", shared)):
+                per: dict[tuple[str, int], list[float]] = defaultdict(list)
+                for u in units:
+                    per[cluster_of(*u)].append(_test(recs[u], s))
+                row[key] = float(np.mean([np.mean(x) for x in per.values()])) if per else math.nan
         row["admission_precision"] = float(np.nanmean([_precision(r) for r in recs.values()]))
         rows.append(row)
     return rows
@@ -235,16 +240,28 @@ def checks(summary: dict[str, Any]) -> list[dict[str, Any]]:
     def add(what: str, figure: str, ok: bool | None) -> None:
         out.append({"check": what, "measured": figure, "holds": None if ok is None else bool(ok)})
 
+    def held(c: dict[str, Any]) -> tuple[str, bool | None]:
+        # the exact sign-flip p is at least 2 / 2^n, and Holm multiplies the smallest by the family's size:
+        # below that floor's reach the bar cannot be met whatever the data, so it is not decided yet
+        floor = len(by) * 2.0 ** (1 - c["clusters"])
+        if c["p_holm"] >= ALPHA and floor >= ALPHA:
+            return (
+                f" (not decidable at {c['clusters']} clusters: the smallest Holm p is {min(floor, 1.0):.3f})",
+                None,
+            )
+        return "", c["mean"] >= DISCRIMINATION_MIN and c["p_holm"] < ALPHA
+
     d = by.get("paper - anti-oracle")
     if d:
+        note, ok = held(d)
         add(f"paper - anti-oracle >= {DISCRIMINATION_MIN:g} points, Holm p < {ALPHA}",
-            f"{d['mean']:+.1f}, p_holm {d['p_holm']:.4f}", d["mean"] >= DISCRIMINATION_MIN and d["p_holm"] < ALPHA)  # fmt: skip
+            f"{d['mean']:+.1f}, p_holm {d['p_holm']:.4f}{note}", ok)  # fmt: skip
     ctrl = [by[f"{c} - paper"] for c in CONTROLS if f"{c} - paper" in by]
     best = max(ctrl, key=lambda c: c["mean"]) if ctrl else None
     if best:
+        note, ok = held(best)
         add(f"best ground-truth control - paper >= {DISCRIMINATION_MIN:g} points, Holm p < {ALPHA}",
-            f"{best['name']} {best['mean']:+.1f}, p_holm {best['p_holm']:.4f}",
-            best["mean"] >= DISCRIMINATION_MIN and best["p_holm"] < ALPHA)  # fmt: skip
+            f"{best['name']} {best['mean']:+.1f}, p_holm {best['p_holm']:.4f}{note}", ok)  # fmt: skip
     noise = summary["noise_floor"].get(PRIMARY_SCORE)
     if noise and best:
         add("noise floor's paired sd < half the headroom", f"sd {noise['sd']:.2f} vs {best['mean'] / 2:.2f}",
@@ -294,17 +311,24 @@ def evaluate(records: Sequence[dict[str, Any]], variant: str = "v1", seed: int =
 _NAMES = {"average_precision": "test pixel AP", "f_score": "test F at 0.5"}
 
 
+_HOLDS = {True: "yes", False: "no", None: "not yet"}
+
+
 def _c(x: float, fmt: str = "+.1f") -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
 
 
 def table_markdown(summary: dict[str, Any]) -> str:
     """The evaluation as markdown (points; intervals BCa 95 % over clusters)."""
-    lines = [f"Variant `{summary['variant']}`; final detector after the last drive; points; a cluster is a room and seed.",
-             "", "| policy | episodes | clusters | test AP | test F | admission precision % |", "|---|---|---|---|---|---|"]  # fmt: skip
+    n = summary["policies"][0]["shared_episodes"] if summary["policies"] else 0
+    lines = [f"Variant `{summary['variant']}`; final detector after the last drive; points; a cluster is a room and seed; "
+             f"means over clusters, on each policy's episodes and on the {n} episodes (dataset, seed) every policy holds.",
+             "", "| policy | episodes | clusters | test AP | test F | test AP, shared | test F, shared | admission precision % |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in summary["policies"]:
-        lines.append(f"| {r['policy']} | {r['episodes']} | {r['clusters']} | {r[PRIMARY_SCORE]:.1f} | "
-                     f"{r[SECONDARY_SCORE]:.1f} | {_c(r['admission_precision'], '.0f')} |")  # fmt: skip
+        lines.append(f"| {r['policy']} | {r['episodes']} | {r['clusters']} | {r[PRIMARY_SCORE]:.1f} | {r[SECONDARY_SCORE]:.1f} | "
+                     f"{_c(r[PRIMARY_SCORE + '_shared'], '.1f')} | {_c(r[SECONDARY_SCORE + '_shared'], '.1f')} | "
+                     f"{_c(r['admission_precision'], '.0f')} |")  # fmt: skip
     for s in (PRIMARY_SCORE, SECONDARY_SCORE):
         lines += ["", f"Contrasts on {_NAMES[s]} (Holm over the rows):", "",
                   "| contrast | clusters | mean | 95 % CI | sd | p | Holm p |", "|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -348,9 +372,7 @@ def table_markdown(summary: dict[str, Any]) -> str:
                   + ", ".join(f"validation {'AP' if k == PRIMARY_SCORE else 'F'} {_c(v, '.2f')}" for k, v in agree.items())]  # fmt: skip
     if summary["checks"]:
         lines += ["", "| check | measured | holds |", "|---|---|---|"]
-        lines += [
-            f"| {c['check']} | {c['measured']} | {'yes' if c['holds'] else 'no'} |" for c in summary["checks"]
-        ]
+        lines += [f"| {c['check']} | {c['measured']} | {_HOLDS[c['holds']]} |" for c in summary["checks"]]
     return "\n".join(lines) + "\n"
 
 

@@ -21,7 +21,7 @@ def _f(x: float, fmt: str = "+.1f") -> str:
 
 
 def _p(p: float) -> str:
-    return "-" if math.isnan(p) else (f"{p:.3f}" if p >= 0.001 else f"{p:.1e}")
+    return "-" if math.isnan(p) else (f"{p:.4f}" if p >= 0.0001 else f"{p:.1e}")  # as table.md's 4 places
 
 
 def _interval(c: dict[str, Any]) -> str:

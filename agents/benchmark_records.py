@@ -6,7 +6,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["check_one_generation1", "read_protocol_records"]
+from agents.evaluation.stats import cluster_of
+
+__all__ = ["check_one_generation1", "check_one_setting", "read_protocol_records"]
 
 
 def read_protocol_records(folder: Path) -> list[dict[str, Any]]:
@@ -27,28 +29,59 @@ def read_protocol_records(folder: Path) -> list[dict[str, Any]]:
             raise ValueError(f"{path}: not a protocol record (no {', '.join(missing)})")
         records.append(rec)
     check_one_generation1(records, paths)
+    check_one_setting(records, paths)
     return records
 
 
 def check_one_generation1(records: list[dict[str, Any]], paths: list[Path]) -> None:
     """Every record of one room and seed (a cluster: its two datasets share generation 1) names the same
     generation-1 weights (``gen1_sha256``), else ValueError naming the two files (``paths``, one per
-    record) that differ.
+    record) that differ; a cluster where some records name their weights and others do not is refused too.
 
     The contrasts pair a cluster's episodes on the detector they all start from; weights trained on
     another CPU kind (AVX2 and AVX-512 round differently) or by other code would pair unlike with unlike.
     """
-    first: dict[tuple[Any, Any], tuple[dict[str, Any], Path]] = {}
+    by: dict[tuple[str, int], list[tuple[dict[str, Any], Path]]] = {}
     for rec, path in zip(records, paths, strict=True):
-        sha = rec.get("gen1_sha256")
-        if not sha:
-            continue
-        key = (rec.get("workspace") or str(rec["dataset"]).split("-")[0], rec["seed"])
-        seen, seen_path = first.setdefault(key, (rec, path))
-        if seen["gen1_sha256"] != sha:
+        by.setdefault(cluster_of(str(rec["dataset"]), int(rec["seed"])), []).append((rec, path))
+    for (code, seed), members in sorted(by.items()):
+        named = [(r, p) for r, p in members if r.get("gen1_sha256")]
+        if named and len(named) < len(members):
+            bare = next(p for r, p in members if not r.get("gen1_sha256"))
             raise ValueError(
-                f"room {key[0]} seed {key[1]}: {seen_path.name} and "
-                f"{path.name} start from different generation-1 weights "
-                f"({seen['gen1_sha256'][:12]} vs {sha[:12]}); a cluster's episodes must share theirs "
-                "(one CPU kind, one code version): rerun the cluster's episodes together"
+                f"room {code} seed {seed}: {bare.name} names no generation-1 weights (gen1_sha256) while "
+                f"{named[0][1].name} does; a cluster's episodes must all name theirs"
             )
+        for rec, path in named[1:]:
+            seen, seen_path = named[0]
+            if seen["gen1_sha256"] != rec["gen1_sha256"]:
+                raise ValueError(
+                    f"room {code} seed {seed}: {seen_path.name} and {path.name} start from different "
+                    f"generation-1 weights ({seen['gen1_sha256'][:12]} vs {rec['gen1_sha256'][:12]}); a "
+                    "cluster's episodes must share theirs (one CPU kind, one code version): rerun the "
+                    "cluster's episodes together"
+                )
+
+
+SETTINGS_PAIRED = ("drives", "preset", "lifelong")
+"""What every record of one variant must share, so that its final detectors are paired like with like."""
+
+
+def check_one_setting(records: list[dict[str, Any]], paths: list[Path]) -> None:
+    """Every record of one variant has the same ``drives``, ``preset`` and ``lifelong`` config, else
+    ValueError naming the two files and the field."""
+    first: dict[str, tuple[dict[str, Any], Path]] = {}
+    for rec, path in zip(records, paths, strict=True):
+        seen, seen_path = first.setdefault(str(rec["variant"]), (rec, path))
+        for field in SETTINGS_PAIRED:
+            if seen.get(field) != rec.get(field):
+                raise ValueError(
+                    f"variant {rec['variant']}: {seen_path.name} and {path.name} differ in {field!r} "
+                    f"({_short(seen.get(field))} vs {_short(rec.get(field))}); the contrasts pair episodes "
+                    "of one setting"
+                )
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value, sort_keys=True)
+    return text if len(text) <= 60 else text[:57] + "..."

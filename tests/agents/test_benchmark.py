@@ -238,3 +238,64 @@ def test_a_cluster_on_two_generation_1_detectors_is_refused(tmp_path):
         read_protocol_records(tmp_path / "c")
     _write(tmp_path / "d", [_record("LR-1", 1, "paper", 0.3), _record("LR-2", 1, "anti-oracle", 0.2)])
     assert len(read_protocol_records(tmp_path / "d")) == 2  # one room's two datasets share generation 1
+
+
+def test_a_clusters_digest_check_sees_every_record_of_it(tmp_path):
+    """One cluster whatever the record spells: a workspace field or not, the seed as a string or an int;
+    a record without a digest beside ones with it is refused, not skipped."""
+    with_ws = {**_record("LR-1", 1, "paper", 0.3), "workspace": "living_room"}
+    other = {**_record("LR-2", "1", "anti-oracle", 0.2), "gen1_sha256": "trained-on-another-cpu"}
+    _write(tmp_path / "a", [with_ws, other])
+    with pytest.raises(ValueError, match=r"room LR seed 1: 0000.json and 0001.json start from different"):
+        read_protocol_records(tmp_path / "a")
+    bare = _record("LR-2", 1, "anti-oracle", 0.2)
+    del bare["gen1_sha256"]
+    _write(tmp_path / "b", [_record("LR-1", 1, "paper", 0.3), bare])
+    with pytest.raises(ValueError, match=r"room LR seed 1: 0001.json names no generation-1 weights"):
+        read_protocol_records(tmp_path / "b")
+    old = [_record("LR-1", 1, "paper", 0.3), _record("LR-2", 1, "anti-oracle", 0.2)]
+    for r in old:
+        del r["gen1_sha256"]
+    _write(tmp_path / "c", old)
+    assert (
+        len(read_protocol_records(tmp_path / "c")) == 2
+    )  # records from before the field: nothing to compare
+
+
+def test_records_of_one_variant_in_two_settings_are_refused(tmp_path):
+    a = {**_record("LR-1", 1, "paper", 0.3), "drives": 5, "preset": "quick", "lifelong": {"kb_share": 0.5}}
+    b = {**_record("CS-1", 1, "paper", 0.3), "drives": 3, "preset": "quick", "lifelong": {"kb_share": 0.5}}
+    salted = {**a, "variant": "v1-salt1", "lifelong": {"kb_share": 0.5, "retrain_seed": 1}}
+    _write(tmp_path / "a", [a, salted])
+    assert len(read_protocol_records(tmp_path / "a")) == 2  # another variant may differ
+    _write(tmp_path / "b", [a, b])
+    with pytest.raises(
+        ValueError, match=r"variant v1: 0000.json and 0001.json differ in 'drives' \(5 vs 3\)"
+    ):
+        read_protocol_records(tmp_path / "b")
+    _write(tmp_path / "c", [a, {**a, "dataset": "CS-1", "lifelong": {"kb_share": 0.8}}])
+    with pytest.raises(ValueError, match=r"differ in 'lifelong' \(\{\"kb_share\": 0.5\} vs"):
+        read_protocol_records(tmp_path / "c")
+
+
+def test_few_clusters_leave_the_holm_bars_undecided_and_the_policies_compare_on_shared_episodes(rng):
+    """4 clusters: the smallest exact sign-flip p is 2/16, times Holm's 4 contrasts 0.5, so 'p < 0.05' is
+    'not yet', not 'no'; the per-policy table's shared columns average the episodes every policy holds."""
+    recs = [r for r in _benchmark(rng) if r["seed"] == 911]
+    recs = [
+        r for r in recs if not (r["dataset"].endswith("-2") and r["policy"] != "paper")
+    ]  # paper on XX-2 too
+    s = evaluate(recs)
+    by = {c["check"].split(",")[0]: c for c in s["checks"]}
+    first = by["paper - anti-oracle >= 3 points"]
+    assert (
+        first["holds"] is None
+        and "not decidable at 4 clusters: the smallest Holm p is 0.500" in first["measured"]
+    )
+    assert "| not yet |" in table_markdown(s)
+    paper = next(p for p in s["policies"] if p["policy"] == "paper")
+    assert paper["episodes"] == 8 and paper["shared_episodes"] == 4
+    xx1 = [100 * r["generations"][-1]["test"]["average_precision"] for r in recs
+           if r["policy"] == "paper" and r["variant"] == "v1" and r["dataset"].endswith("-1")]  # fmt: skip
+    assert paper["average_precision_shared"] == pytest.approx(np.mean(xx1))
+    assert paper["average_precision"] != pytest.approx(paper["average_precision_shared"])
