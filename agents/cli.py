@@ -192,6 +192,9 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--control", default=None, metavar="NAME",
                       help="an agent of --agents (e.g. oracle-touch): add the share of its gap over paper "
                       "that each learned agent closes, with a paired bootstrap 95 %% interval")  # fmt: skip
+    cmp_.add_argument("--warm-only", action="store_true",
+                      help="train (or find) the generation-1 detector of every room of the grid in --cache, "
+                      "one room at a time, and stop: run no episode (e.g. two processes on other rooms)")  # fmt: skip
     cmp_.set_defaults(func=commands.cmd_compare)
 
 

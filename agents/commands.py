@@ -234,6 +234,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
         overrides = json_object(args.lifelong, "--lifelong")
         flag_value("--lifelong", lambda: lifelong_config(args.preset, **overrides))  # unknown settings: usage
         env_kwargs["lifelong"] = overrides
+    if args.warm_only:
+        from agents.evaluation.backends import warm_generation1
+
+        n = warm_generation1(
+            [(s.agent, s.dataset, s.seed) for s in specs], env_kwargs, progress=not args.quiet
+        )
+        print(f"generation 1 of {n} room(s) in {args.cache}; no episode run (--warm-only)")
+        return 0
     out = Path(args.out)
     backend = flag_value("--backend", Backend, args.backend, args.workers, args.episode_threads, args.address)
     records = run_specs(specs, out, env_kwargs, progress=not args.quiet, backend=backend)

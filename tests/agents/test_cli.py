@@ -59,3 +59,16 @@ def test_protocol_flag_picks_the_registered_id(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["compare", "--protocol", "v2", "--agents", "paper"])
     assert exc.value.code == 2 and "invalid choice: 'v2'" in capsys.readouterr().err
+
+
+def test_lcd_compare_warm_only_trains_each_rooms_generation_1_once_and_runs_no_episode(tmp_path, capsys):
+    cache, out = tmp_path / "cache", tmp_path / "cmp"
+    args = ["compare", "--preset", "tiny", "--protocol", "v1", "--datasets", "LR-1,LR-2", "--seeds", "0",
+            "--agents", "paper,oracle", "--cache", str(cache), "--out", str(out), "--warm-only", "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    assert "generation 1 of 1 room(s)" in capsys.readouterr().out  # LR-1 and LR-2 of seed 0: one room
+    (pt,) = cache.glob("gen1-*.pt")
+    stamp = pt.stat().st_mtime_ns
+    assert not out.exists()
+    assert main(args) == 0  # from the cache: not trained again
+    assert pt.stat().st_mtime_ns == stamp and list(cache.glob("gen1-*.pt")) == [pt]
