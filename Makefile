@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench lint clean learned-agents learned-agents-v0
+.PHONY: demo test test-slow bench lint clean learned-agents learned-agents-v0 gen1-dev gen1-dev-a gen1-dev-b
 
 $(STAMP): pyproject.toml
 	@echo "[1/3] install: creating $(VENV) (once per clone)"
@@ -43,8 +43,17 @@ V1 := --protocol v1 --preset quick --workspace random --train-seeds 0,1 --eval-f
 R := runs/agents
 KINDS := convenience_store living_room conference_room corridor
 IMIT := $(R)/imitation-v1/corridor/model.json
+# The 8 rooms' generation 1 first, in two halves that `make -j2` trains side by side (a cached room costs
+# its reset); every trainer below then finds its rooms in runs/cache, and no two processes train one room.
+WARM := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 compare --protocol v1 --preset quick --seeds 0,1 \
+	--agents paper --cache runs/cache --warm-only --quiet
+gen1-dev: gen1-dev-a gen1-dev-b
+gen1-dev-a: | $(STAMP)
+	$(WARM) --datasets CS-1,LR-1
+gen1-dev-b: | $(STAMP)
+	$(WARM) --datasets CR-1,COR-1
 # one rule per model: a model whose files exist is kept (remove its runs/agents folder to train it again)
-$(IMIT): | $(STAMP)
+$(IMIT): | $(STAMP) gen1-dev
 	$(LCD1) --agent imitation $(V1) --target oracle-touch --leave-one-kind-out --out $(R)/imitation-v1
 $(R)/imitation-v1-all/model.json: $(IMIT)
 	$(LCD1) --agent imitation $(V1) --target oracle-touch --drives $(R)/imitation-v1 --out $(R)/imitation-v1-all
@@ -57,7 +66,7 @@ $(R)/reinforce-v1/model.json: $(R)/imitation-v1-all/model.json
 $(R)/dvrl-v1/model.json: $(R)/imitation-v1-dvrl-start/model.json
 	$(LCD1) --agent dvrl $(V1) --timesteps $(RL_STEPS) --checkpoint-freq 0 \
 		--init-from $(R)/imitation-v1-dvrl-start --out $(R)/dvrl-v1
-$(R)/ppo-v1/model.json: | $(STAMP)
+$(R)/ppo-v1/model.json: | $(STAMP) gen1-dev
 	$(LCD1) --agent maskable-ppo-set $(V1) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \
 		--out $(R)/ppo-v1
 learned-agents: $(IMIT) $(R)/reinforce-v1/model.json $(R)/dvrl-v1/model.json $(R)/ppo-v1/model.json
