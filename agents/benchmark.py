@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.benchmark_groups import group_lines, paper_by_group
 from agents.benchmark_records import read_protocol_records
 from agents.benchmark_validation import SETTINGS, agreement
 from agents.evaluation.stats import bootstrap_ci, cluster_differences, cluster_of, holm, sign_flip_p
@@ -303,6 +304,7 @@ def evaluate(records: Sequence[dict[str, Any]], variant: str = "v1", seed: int =
     summary["dose_response"] = dose_response(idx, variant)
     summary["filter"] = filter_table(idx, variant, SECONDARY_SCORE)
     summary["validation_agreement"] = validation_agreement(idx, variant, PRIMARY_SCORE)
+    summary["paper_by_group"] = paper_by_group(idx, variant)
     summary["gen1_sha256"] = sorted({r["gen1_sha256"] for r in records if r.get("gen1_sha256")})
     summary["checks"] = checks(summary)
     return summary
@@ -366,6 +368,7 @@ def table_markdown(summary: dict[str, Any]) -> str:
         }
         lines.append(f"| mean | | {mean['without']:.1f} | {mean['with']:.1f} | {mean['with'] - mean['without']:+.1f} | | "
                      f"{mean['paper_without']:.1f} | {mean['paper_with']:.1f} | {mean['paper_with'] - mean['paper_without']:+.1f} |")  # fmt: skip
+    lines += group_lines(summary)
     agree = summary["validation_agreement"]
     if any(not math.isnan(v) for v in agree.values()):
         lines += ["", "Validation against test (Spearman's rho over the policies of one dataset and seed, mean): "

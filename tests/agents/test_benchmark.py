@@ -299,3 +299,20 @@ def test_few_clusters_leave_the_holm_bars_undecided_and_the_policies_compare_on_
            if r["policy"] == "paper" and r["variant"] == "v1" and r["dataset"].endswith("-1")]  # fmt: skip
     assert paper["average_precision_shared"] == pytest.approx(np.mean(xx1))
     assert paper["average_precision"] != pytest.approx(paper["average_precision_shared"])
+
+
+def test_the_paper_against_generation_1_per_object_group(rng):
+    recs = _benchmark(rng)
+    rows = {g["group"]: g for g in evaluate(recs)["paper_by_group"]}
+    assert sorted(rows) == ["1", "2"]
+    for group, row in rows.items():
+        mine = [
+            r
+            for r in recs
+            if r["policy"] == "paper" and r["variant"] == "v1" and r["dataset"].endswith(group)
+        ]
+        gains = [100 * (r["generations"][-1]["test"]["average_precision"] - 0.30) for r in mine]
+        assert row["episodes"] == 12 and row["ap_gain"] == pytest.approx(np.mean(gains))
+        assert row["below_gen1"] == sum(g < 0 for g in gains) and row["admission_precision"] == pytest.approx(
+            50.0
+        )
