@@ -35,7 +35,9 @@ from typing import Any
 import numpy as np
 
 from agents.benchmark_groups import group_lines, paper_by_group
+from agents.benchmark_records import admission_precision as _precision
 from agents.benchmark_records import read_protocol_records
+from agents.benchmark_records import record_score as _test
 from agents.benchmark_validation import SETTINGS, agreement
 from agents.evaluation.stats import bootstrap_ci, cluster_differences, cluster_of, holm, sign_flip_p
 from lcd_env.benchmark import PRIMARY_SCORE, SECONDARY_SCORE
@@ -88,21 +90,10 @@ def _index(records: Sequence[dict[str, Any]]) -> dict[tuple[str, str], dict[tupl
     return dict(out)
 
 
-def _test(rec: dict[str, Any], score: str, generation: int = -1) -> float:
-    return 100.0 * float(rec["generations"][generation]["test"][score])
-
-
 def _scores(
     recs: dict[tuple[str, int], dict[str, Any]], score: str, generation: int = -1
 ) -> dict[tuple[str, int], float]:
     return {u: _test(r, score, generation) for u, r in recs.items()}
-
-
-def _precision(rec: dict[str, Any]) -> float:
-    """Admission precision of an episode (%): the mean over its drives of each drive's share of admitted
-    candidates that overlap real change (a drive of 1 admission weighs as one of 22)."""
-    real = [g["admitted_real"] for g in rec["generations"][1:] if g.get("admitted_real") is not None]
-    return 100.0 * float(np.mean(real)) if real else math.nan
 
 
 def _contrast(
@@ -225,7 +216,7 @@ def _policy_means(
         for s in (PRIMARY_SCORE, SECONDARY_SCORE):
             for key, units in ((s, set(recs)), (f"{s}_shared", shared)):
                 per: dict[tuple[str, int], list[float]] = defaultdict(list)
-                for u in units:
+                for u in sorted(units):
                     per[cluster_of(*u)].append(_test(recs[u], s))
                 row[key] = float(np.mean([np.mean(x) for x in per.values()])) if per else math.nan
         row["admission_precision"] = float(np.nanmean([_precision(r) for r in recs.values()]))

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.benchmark_records import admission_precision, record_score
 from lcd_env.benchmark import PRIMARY_SCORE, SECONDARY_SCORE
 
 __all__ = ["group_lines", "paper_by_group"]
@@ -15,13 +16,7 @@ Index = dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]]
 
 
 def _gain(rec: dict[str, Any], score: str) -> float:
-    gens = rec["generations"]
-    return 100.0 * (float(gens[-1]["test"][score]) - float(gens[0]["test"][score]))
-
-
-def _precision(rec: dict[str, Any]) -> float:
-    real = [g["admitted_real"] for g in rec["generations"][1:] if g.get("admitted_real") is not None]
-    return 100.0 * float(np.mean(real)) if real else math.nan
+    return record_score(rec, score) - record_score(rec, score, 0)
 
 
 def paper_by_group(idx: Index, variant: str) -> list[dict[str, Any]]:
@@ -35,7 +30,7 @@ def paper_by_group(idx: Index, variant: str) -> list[dict[str, Any]]:
         rows.append({"group": group, "episodes": len(recs), "ap_gain": float(np.mean(ap)),
                      "f_gain": float(np.mean([_gain(r, SECONDARY_SCORE) for r in recs])),
                      "below_gen1": int(sum(x < 0 for x in ap)),
-                     "admission_precision": float(np.nanmean([_precision(r) for r in recs]))})  # fmt: skip
+                     "admission_precision": float(np.nanmean([admission_precision(r) for r in recs]))})  # fmt: skip
     return rows
 
 

@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agents.evaluation.stats import cluster_of
 
-__all__ = ["check_one_generation1", "check_one_setting", "read_protocol_records"]
+__all__ = [
+    "admission_precision",
+    "check_one_generation1",
+    "check_one_setting",
+    "read_protocol_records",
+    "record_score",
+]
 
 
 def read_protocol_records(folder: Path) -> list[dict[str, Any]]:
@@ -85,3 +94,15 @@ def check_one_setting(records: list[dict[str, Any]], paths: list[Path]) -> None:
 def _short(value: Any) -> str:
     text = json.dumps(value, sort_keys=True)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def record_score(rec: dict[str, Any], score: str, generation: int = -1) -> float:
+    """A record's test ``score`` (points) of one generation's detector (default the final; 0 is generation 1)."""
+    return 100.0 * float(rec["generations"][generation]["test"][score])
+
+
+def admission_precision(rec: dict[str, Any]) -> float:
+    """Admission precision of an episode (%): the mean over its drives of each drive's share of admitted
+    candidates that overlap real change (a drive of 1 admission weighs as one of 22); NaN without drives."""
+    real = [g["admitted_real"] for g in rec["generations"][1:] if g.get("admitted_real") is not None]
+    return 100.0 * float(np.mean(real)) if real else math.nan
