@@ -301,6 +301,7 @@ def retrain_decoder(
     *,
     max_cache_bytes: int = DEFAULT_MAX_CACHE_BYTES,
     index: np.ndarray | None = None,
+    rate: Callable[[int], float] | None = None,
 ) -> CSCDNet:
     """A copy of ``model`` whose decoder is trained on ``pairs`` with the encoder frozen.
 
@@ -318,6 +319,7 @@ def retrain_decoder(
         max_cache_bytes: the largest cache; ``use_cache=True`` beyond it is a ValueError.
         index: ``(retrain_iterations, batch_size)`` pair indices of every batch
             (None: shuffled epochs from the seed's batch stream).
+        rate: learning rate of each step (None: ``config.lr`` throughout).
 
     Returns:
         The retrained copy, encoder frozen, in eval mode.
@@ -358,7 +360,7 @@ def retrain_decoder(
 
     params = [p for p in model.decoder.parameters()]
     with _seeded_torch(child_seed(seed, "detect", "retrain", "torch"), dev):
-        _optimise(params, config, config.retrain_iterations, step, "retrain", progress)
+        _optimise(params, config, config.retrain_iterations, step, "retrain", progress, rate)
     _check_finite(model, config, "retrain", config.retrain_iterations)
     return model.eval()
 

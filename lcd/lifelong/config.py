@@ -33,6 +33,7 @@ class LifelongConfig:
     kb_share: float = 0.5  # "balanced": share of batch slots from the knowledge base's own frames
     bank_defects: float = 0.0  # share of generic priors given COCO-like cut-out defects (lcd.priors.defects)
     retrain_seed: int = 0  # salt of every retraining stream (0: the run seed's own; else a noise-floor rerun)
+    retrain_schedule: str = "constant"  # decoder rate over a retraining: "constant" or "cosine" (to 0)
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -59,6 +60,10 @@ class LifelongConfig:
             or self.retrain_seed < 0
         ):
             raise ValueError(f"retrain_seed must be an int >= 0, got {self.retrain_seed!r}")
+        if self.retrain_schedule not in RETRAIN_SCHEDULES:
+            raise ValueError(
+                f"unknown retrain_schedule {self.retrain_schedule!r}; valid: {', '.join(RETRAIN_SCHEDULES)}"
+            )
         for name in _OPTIONAL_OVERRIDES:
             value = getattr(self, name)
             if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
@@ -80,12 +85,14 @@ class LifelongConfig:
 _OPTIONAL_OVERRIDES = ("retrain_iterations", "filter_epochs", "recent_generations")
 REJECTED_MODES = ("ignore", "negative")
 SAMPLING_MODES = ("epochs", "balanced")
+RETRAIN_SCHEDULES = ("constant", "cosine")
 _LATER_DEFAULTS: dict[str, Any] = {
     "rejected": "ignore",
     "sampling": "epochs",
     "kb_share": 0.5,
     "retrain_seed": 0,
     "bank_defects": 0.0,
+    "retrain_schedule": "constant",
 }
 
 

@@ -9,6 +9,8 @@ knowledge base, retrains detector ``g`` from the staged knowledge base
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -27,7 +29,7 @@ from lcd.lifelong.training import balanced_set, retraining_set
 from lcd.priors import ObjectPrior, PriorFilter
 from lcd.seeding import child_rng, child_seed
 
-__all__ = ["admission_entries", "bank_verdict", "retrain_detector"]
+__all__ = ["admission_entries", "bank_verdict", "retrain_detector", "retrain_rate"]
 
 
 def admission_entries(
@@ -80,13 +82,24 @@ def bank_verdict(flt: PriorFilter, bank: list[ObjectPrior], threshold: float) ->
             for p, sc in zip(bank, scores)]  # fmt: skip
 
 
+def retrain_rate(schedule: str, peak: float, iterations: int) -> Callable[[int], float] | None:
+    """The decoder's learning rate per retraining step: None for ``"constant"`` (``peak`` throughout),
+    else half a cosine from ``peak`` at step 0 to 0 after the last step."""
+    if schedule == "constant":
+        return None
+    if schedule != "cosine":
+        raise ValueError(f"unknown retrain schedule {schedule!r}; valid: constant, cosine")
+    return lambda it: peak * 0.5 * (1.0 + math.cos(math.pi * it / max(iterations, 1)))
+
+
 def retrain_detector(kb: KnowledgeBase, g: int, cfg: LifelongConfig, det_cfg: DetectorConfig, synth: Any,
                      seed: int, previous: CSCDNet, progress: bool = False) -> CSCDNet:  # fmt: skip
     """Detector ``g`` (g > 1): ``previous``'s decoder retrained on the knowledge base at ``g``.
 
     The retraining set and its batch order are seeded by (``seed``, ``g``) and
     the config's ``retrain_seed`` only, never by the set's size, so two runs of
-    one seed draw the same noise whatever their policies admitted.
+    one seed draw the same noise whatever their policies admitted. The decoder's
+    rate follows ``cfg.retrain_schedule`` (:func:`retrain_rate`).
     """
     salt: tuple[int | str, ...] = () if cfg.retrain_seed == 0 else ("salt", cfg.retrain_seed)
     index = None
@@ -95,5 +108,6 @@ def retrain_detector(kb: KnowledgeBase, g: int, cfg: LifelongConfig, det_cfg: De
                                     det_cfg.retrain_iterations, det_cfg.batch_size)  # fmt: skip
     else:
         pairs = retraining_set(kb, g, cfg, synth, child_rng(seed, "retrain-set", g, *salt))
+    rate = retrain_rate(cfg.retrain_schedule, det_cfg.lr, det_cfg.retrain_iterations)
     return retrain_decoder(previous, det_cfg, pairs, child_seed(seed, "retrain", g, *salt),
-                           progress=progress, index=index)  # fmt: skip
+                           progress=progress, index=index, rate=rate)  # fmt: skip

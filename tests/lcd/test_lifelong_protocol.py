@@ -13,6 +13,7 @@ from lcd.detect.generic import GENERIC_SYNTH
 from lcd.detect.train import build_detector, retrain_decoder
 from lcd.kb import DetectedEntry, RejectedEntry, verify
 from lcd.lifelong import Admission, LifelongRun, lifelong_config
+from lcd.lifelong.generation import retrain_rate
 from lcd.lifelong.training import balanced_set, pseudo_pairs
 from lcd.sim import Workspace
 
@@ -151,11 +152,22 @@ def test_the_seen_group_test_is_scored_and_recorded(rejected_run, dataset):
 @pytest.mark.parametrize(
     "field, value",
     [("rejected", "drop"), ("sampling", "uniform"), ("kb_share", 1.5), ("kb_share", -0.1), ("kb_share", True),
-     ("retrain_seed", -1), ("retrain_seed", True)],
+     ("retrain_seed", -1), ("retrain_seed", True), ("retrain_schedule", "linear")],
 )  # fmt: skip
 def test_bad_protocol_values_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field.replace("_", ".") if field != "rejected" else "rejected mode"):
         lifelong_config("tiny", **{field: value})
+
+
+def test_the_cosine_retrain_schedule_falls_from_the_rate_to_zero_and_constant_keeps_the_identity():
+    assert retrain_rate("constant", 1e-3, 300) is None
+    rate = retrain_rate("cosine", 1e-3, 300)
+    assert rate is not None and rate(0) == 1e-3 and rate(150) == pytest.approx(5e-4)
+    assert all(rate(i) > rate(i + 1) > 0 for i in range(299))
+    assert "retrain_schedule" not in NEGATIVE.to_dict()
+    assert replace(NEGATIVE, retrain_schedule="cosine").to_dict()["retrain_schedule"] == "cosine"
+    with pytest.raises(ValueError, match="schedule 'step'"):
+        retrain_rate("step", 1e-3, 300)
 
 
 def test_retraining_refuses_an_index_of_the_wrong_shape_or_range():

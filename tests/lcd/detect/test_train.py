@@ -58,6 +58,17 @@ def test_retrain_freezes_encoder_and_changes_decoder(trained_tiny: CSCDNet, tiny
     assert new.encoder_frozen
 
 
+def test_retrain_follows_the_rate_it_is_given(trained_tiny: CSCDNet, tiny_cfg: DetectorConfig) -> None:
+    pairs = toy_pairs(child_rng(2, "retrain"), 16, tiny_cfg.height, tiny_cfg.width)
+    cfg = dataclasses.replace(tiny_cfg, retrain_iterations=5)
+    still = retrain_decoder(trained_tiny, cfg, pairs, seed=0, progress=False, rate=lambda it: 0.0)
+    params = dict(trained_tiny.decoder.named_parameters())
+    assert all(torch.equal(params[k], v) for k, v in still.decoder.named_parameters())  # rate 0: no step moves
+    moved = retrain_decoder(trained_tiny, cfg, pairs, seed=0, progress=False, rate=lambda it: cfg.lr)
+    same = retrain_decoder(trained_tiny, cfg, pairs, seed=0, progress=False)
+    assert _states_equal(moved, same)  # a constant rate at config.lr is the default
+
+
 def test_cached_and_naive_retraining_agree(
     trained_tiny: CSCDNet, tiny_cfg: DetectorConfig, toy_test_pairs: PairBatch
 ) -> None:
