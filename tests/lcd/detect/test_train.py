@@ -63,7 +63,9 @@ def test_retrain_follows_the_rate_it_is_given(trained_tiny: CSCDNet, tiny_cfg: D
     cfg = dataclasses.replace(tiny_cfg, retrain_iterations=5)
     still = retrain_decoder(trained_tiny, cfg, pairs, seed=0, progress=False, rate=lambda it: 0.0)
     params = dict(trained_tiny.decoder.named_parameters())
-    assert all(torch.equal(params[k], v) for k, v in still.decoder.named_parameters())  # rate 0: no step moves
+    assert all(
+        torch.equal(params[k], v) for k, v in still.decoder.named_parameters()
+    )  # rate 0: no step moves
     moved = retrain_decoder(trained_tiny, cfg, pairs, seed=0, progress=False, rate=lambda it: cfg.lr)
     same = retrain_decoder(trained_tiny, cfg, pairs, seed=0, progress=False)
     assert _states_equal(moved, same)  # a constant rate at config.lr is the default
