@@ -24,6 +24,12 @@ from lcd.sim.config import PRESETS, WORKSPACE_KINDS
 
 EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 PRESET_HELP = "tiny (tests), quick (CPU experiments) or paper (the paper's resolution and budgets)"
+PROTOCOL_CHOICES = (
+    "v0",
+    "v1",
+    "v2",
+)  # lcd.lifelong.config.PROTOCOL_OVERRIDES' keys (a test keeps them equal)
+PROTOCOL_HELP = "v0: the paper's (LCD-v0); v1: the lifelong benchmark (LCD-v1); v2: its revision (LCD-v2)"
 
 
 class _TrainParser(argparse.ArgumentParser):
@@ -149,8 +155,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     )
     run.add_argument("--preset", default="quick", choices=PRESETS, help=PRESET_HELP)
     run.add_argument("--rounds", type=int, default=None, help="drives learnt from (default: the env's)")
-    run.add_argument("--protocol", default="v0", choices=("v0", "v1"),
-                     help="v0: the paper's (LCD-v0); v1: the lifelong benchmark (LCD-v1)")  # fmt: skip
+    run.add_argument("--protocol", default="v0", choices=PROTOCOL_CHOICES, help=PROTOCOL_HELP)
     run.add_argument("--cache", default="runs/cache", help="generation-1 detector cache directory")
     run.add_argument("--run-dir", default=None, help="keep the episode's run directory here")
     run.add_argument("--json", default=None, help="also write the episode as JSON")
@@ -175,9 +180,8 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--agents", default="paper,paper-no-filter,generic-only,random,confidence,oracle",
                       help="comma-separated agent names")  # fmt: skip
     cmp_.add_argument("--rounds", type=int, default=None,
-                      help="drives learnt from per episode (default: 1 at v0, the paper's; 5 at v1)")  # fmt: skip
-    cmp_.add_argument("--protocol", default="v0", choices=("v0", "v1"),
-                      help="v0: the paper's (LCD-v0); v1: the lifelong benchmark (LCD-v1)")  # fmt: skip
+                      help="drives learnt from per episode (default: 1 at v0, the paper's; 5 at v1 and v2)")  # fmt: skip
+    cmp_.add_argument("--protocol", default="v0", choices=PROTOCOL_CHOICES, help=PROTOCOL_HELP)
     cmp_.add_argument("--lifelong", default=None, metavar="JSON",
                       help='LifelongConfig overrides for every episode, e.g. \'{"retrain_iterations": 60}\'')  # fmt: skip
     cmp_.add_argument("--backend", default="inprocess", choices=("inprocess", "pool", "ray"),
@@ -188,7 +192,7 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--address", default=None, help="Ray cluster to join (default: start one locally)")
     cmp_.add_argument("--score", default=None, choices=("f_score", "average_precision"),
                       help="the test score of the table and the paired tests (default: f_score at v0, the "
-                      "paper's; average_precision at v1, the benchmark's primary); the other is reported beside")  # fmt: skip
+                      "paper's; average_precision at v1 and v2, the benchmark's primary); the other is reported beside")  # fmt: skip
     cmp_.add_argument("--control", default=None, metavar="NAME",
                       help="an agent of --agents (e.g. oracle-touch): add the share of its gap over paper "
                       "that each learned agent closes, with a paired bootstrap 95 %% interval")  # fmt: skip

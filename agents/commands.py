@@ -194,7 +194,7 @@ def json_object(text: str, flag: str) -> dict[str, Any]:
 
 
 def registered_id(preset: str, protocol: str) -> str:
-    """The registered id of ``protocol`` ("v0": the paper's, "v1": the lifelong benchmark) at ``preset``."""
+    """The registered id of ``protocol`` ("v0": the paper's, "v1"/"v2": the lifelong benchmark's) at ``preset``."""
     version = protocol[1:]
     return f"LCD-Tiny-v{version}" if preset == "tiny" else f"LCD-v{version}"
 
@@ -224,7 +224,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     specs = [EpisodeSpec(a, d, s) for d in datasets for s in seeds for a in agents]
     env_kwargs: dict[str, Any] = {"id": registered_id(args.preset, args.protocol), "cache_dir": args.cache}
     rounds = args.rounds if args.rounds is not None else (1 if args.protocol == "v0" else None)
-    if rounds is not None:  # v0: the paper's one drive; v1: the id's own (5) unless given
+    if rounds is not None:  # v0: the paper's one drive; v1, v2: the id's own (5) unless given
         env_kwargs["rounds"] = rounds
     if args.preset == "paper":
         env_kwargs["preset"] = "paper"

@@ -27,6 +27,7 @@ from lcd_env.settings import (  # noqa: F401  (the constants are part of this mo
     DEFAULT_MAX_CANDIDATES,
     FAST_BUDGET,
     LIFELONG_V1,
+    LIFELONG_V2,
     MAX_ROUNDS,
     PROTOCOLS,
     REWARD_MODES,
@@ -155,8 +156,9 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
       LCD-v0 with ``budget="fast"``.
     - ``lifelong``: overrides of ``lcd.lifelong.LifelongConfig`` fields (a dict
       of primitives), applied over the budget's and the protocol's.
-    - ``protocol``: ``"v0"`` (the paper's retraining) or ``"v1"`` (the
-      lifelong protocol's: ``LIFELONG_V1``; ``LCD-v1`` sets it).
+    - ``protocol``: ``"v0"`` (the paper's retraining), ``"v1"`` (the
+      lifelong protocol's: ``LIFELONG_V1``; ``LCD-v1`` sets it) or ``"v2"``
+      (its revision: ``LIFELONG_V2``; ``LCD-v2`` sets it).
     - ``render_mode``: ``"rgb_array"`` or None.
     - ``reward_score``: ``"f"`` (default: validation F at the fixed threshold)
       or ``"ap"`` (validation pixel average precision, threshold-free); the
@@ -180,6 +182,10 @@ class LifelongChangeDetectionEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
       bank with COCO-like cut-out defects, a seen-group test drive; every
       score also as pixel average precision (``lcd_env.registration.ENV_IDS``
       holds the settings; docs/benchmark.md the measurements behind them).
+    - v2: the lifelong protocol revised (``LCD-v2``, ``LCD-Tiny-v2``): as v1,
+      but each retraining's decoder rate falls from the preset's to 0 over its
+      steps (half a cosine), which halves the noise of one retraining; its own
+      evaluation seeds (``lcd_env.benchmark``). v1 stays as it was measured.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}

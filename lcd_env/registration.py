@@ -1,6 +1,7 @@
 """The registered ids, in one place: ``LCD-v0`` (quick preset), ``LCD-Fast-v0`` (quick, a smaller retraining
 budget for agents that need many steps) and ``LCD-Tiny-v0`` (tiny preset, for tests): the paper's protocol;
-``LCD-v1`` and ``LCD-Tiny-v1``: the lifelong protocol (several drives, rejection that teaches)."""
+``LCD-v1`` and ``LCD-Tiny-v1``: the lifelong protocol (several drives, rejection that teaches); ``LCD-v2`` and
+``LCD-Tiny-v2``: its revision (each retraining at a rate falling to 0)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,14 @@ ENV_IDS: dict[str, dict[str, object]] = {
     "LCD-Tiny-v1": {
         "preset": "tiny",
         "protocol": "v1",
+        "rounds": 2,
+        "seen_test": True,
+        "lifelong": {"threshold": 0.2},
+    },
+    "LCD-v2": {"preset": "quick", "protocol": "v2", "rounds": 5, "seen_test": True},
+    "LCD-Tiny-v2": {
+        "preset": "tiny",
+        "protocol": "v2",
         "rounds": 2,
         "seen_test": True,
         "lifelong": {"threshold": 0.2},

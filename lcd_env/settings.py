@@ -18,6 +18,7 @@ __all__ = [
     "DEFAULT_MAX_CANDIDATES",
     "FAST_BUDGET",
     "LIFELONG_V1",
+    "LIFELONG_V2",
     "MAX_ROUNDS",
     "PROTOCOLS",
     "REWARD_MODES",
@@ -41,6 +42,8 @@ FAST_BUDGET: dict[str, Any] = {"retrain_iterations": 50, "filter_epochs": 2, "sy
 BUDGETS: dict[str, dict[str, Any]] = {"preset": {}, "fast": FAST_BUDGET}
 LIFELONG_V1: dict[str, Any] = PROTOCOL_OVERRIDES["v1"]
 """The lifelong protocol's retraining (``protocol="v1"``, ``LCD-v1``): see the env's Version History."""
+LIFELONG_V2: dict[str, Any] = PROTOCOL_OVERRIDES["v2"]
+"""Its revision (``protocol="v2"``, ``LCD-v2``): see the env's Version History."""
 PROTOCOLS: dict[str, dict[str, Any]] = PROTOCOL_OVERRIDES
 DEFAULT_MAX_CANDIDATES = {p: int(preset_fields(p, "env")["max_candidates"]) for p in PRESET_NAMES}
 RENDER_MODES = ("rgb_array",)

@@ -32,9 +32,9 @@ class CommonArgs:
     timesteps: int = 2048
     """environment steps (drives) to train for"""
     preset: str = "quick"
-    """quick -> LCD-v0 (LCD-v1), tiny -> LCD-Tiny-v0 (LCD-Tiny-v1)"""
+    """quick -> LCD-v0 (LCD-v1, LCD-v2), tiny -> LCD-Tiny-v0 (LCD-Tiny-v1, LCD-Tiny-v2)"""
     protocol: str = "v0"
-    """v0: the paper's one-generation protocol; v1: the lifelong benchmark (never trained on its evaluation seeds)"""
+    """v0: the paper's one-generation protocol; v1, v2: the lifelong benchmark (never trained on its evaluation seeds)"""
     out: str = "runs/agents/ppo-set"
     """run folder: model, sidecar model.json, TensorBoard logs, checkpoints, evaluations"""
     env: str = "lcd"
@@ -77,9 +77,9 @@ class CommonArgs:
         overlap = sorted(set(self.train_seeds) & set(self.eval_seeds))
         if overlap:
             raise ValueError(f"eval_seeds must be held out from train_seeds; both hold {overlap}")
-        if self.protocol not in ("v0", "v1"):
-            raise ValueError(f"protocol must be 'v0' or 'v1', got {self.protocol!r}")
-        if self.protocol == "v1":
+        if self.protocol not in ("v0", "v1", "v2"):
+            raise ValueError(f"protocol must be 'v0', 'v1' or 'v2', got {self.protocol!r}")
+        if self.protocol != "v0":
             from lcd_env.benchmark import EVALUATION_SEEDS
 
             used = sorted((set(self.train_seeds) | set(self.eval_seeds)) & set(EVALUATION_SEEDS))

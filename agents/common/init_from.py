@@ -110,14 +110,14 @@ def source(path: str | Path, pool: Sequence[str]) -> Source:
 
 
 def check_seeds(src: Source, eval_seeds: Sequence[int], protocol: str) -> None:
-    """``ValueError`` when the source trained on the run's evaluation seeds (or, at v1, the benchmark's)."""
+    """``ValueError`` when the source trained on the run's evaluation seeds (or, at v1 and v2, the benchmark's)."""
     seen = set(src.meta.get("train_seeds") or [])
     if seen & set(eval_seeds):
         raise ValueError(
             f"--init-from {src.model}: it trained on episode seeds {sorted(seen & set(eval_seeds))}, which this "
             f"run's --eval-seeds ({', '.join(map(str, eval_seeds))}) hold out; pick other evaluation seeds"
         )
-    if protocol == "v1":
+    if protocol != "v0":
         from lcd_env.benchmark import EVALUATION_SEEDS
 
         if seen & set(EVALUATION_SEEDS):

@@ -79,7 +79,7 @@ def _set_threads(threads: int) -> None:
 
 
 def quiet_v0_notice() -> None:
-    """Silence Gymnasium's "LCD-v0 is out of date" notice: the runner names its protocol on purpose.
+    """Silence Gymnasium's "LCD-v0 (v1) is out of date" notice: the runner names its protocol on purpose.
 
     Gymnasium puts its own filter first when imported, so this one goes in after it.
     """
@@ -87,7 +87,7 @@ def quiet_v0_notice() -> None:
 
     import gymnasium  # noqa: F401
 
-    warnings.filterwarnings("ignore", message=r".*The environment LCD-(Tiny-|Fast-)?v0 is out of date")
+    warnings.filterwarnings("ignore", message=r".*The environment LCD-(Tiny-|Fast-)?v[01] is out of date")
 
 
 def _make_env(dataset: str, env_kwargs: dict[str, Any]) -> Any:

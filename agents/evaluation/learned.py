@@ -43,18 +43,21 @@ LEARNED, CONTROLS = "learned", "controls"
 
 
 def protocol_of(records: Sequence[dict[str, Any]]) -> str:
-    """``"v1"`` when every record ran on an LCD-v1 id (``LCD-v1``, ``LCD-Tiny-v1``), else ``"v0"``.
+    """``"v1"`` (``"v2"``) when every record ran on an id of that version (``LCD-v1``, ``LCD-Tiny-v1``), else ``"v0"``.
 
     The id is the record's ``provenance["env"]["id"]``; a record without
-    provenance (an older lcd's) counts as v0.
+    provenance (an older lcd's) counts as v0, and so do records of mixed versions.
     """
     ids = [((r.get("provenance") or {}).get("env") or {}).get("id") for r in records]
-    return "v1" if ids and all(isinstance(i, str) and i.endswith("-v1") for i in ids) else "v0"
+    for version in ("v1", "v2"):
+        if ids and all(isinstance(i, str) and i.endswith(f"-{version}") for i in ids):
+            return version
+    return "v0"
 
 
 def default_score(protocol: str) -> str:
-    """The score a comparison tabulates unless told: the paper's F at v0, the benchmark's primary pixel AP at v1."""
-    return "average_precision" if protocol == "v1" else "f_score"
+    """The score a comparison tabulates unless told: the paper's F at v0, the benchmark's primary pixel AP after."""
+    return "f_score" if protocol == "v0" else "average_precision"
 
 
 def is_learned(agent: str, records: Sequence[dict[str, Any]] = ()) -> bool:

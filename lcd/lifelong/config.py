@@ -99,14 +99,18 @@ _LATER_DEFAULTS: dict[str, Any] = {
 _PRESETS = {p: LifelongConfig(**preset_fields(p, "lifelong")) for p in PRESETS}  # lcd/presets.py
 
 
+_V1: dict[str, Any] = {  # the lifelong benchmark's first retraining (LCD-v1; docs/benchmark.md)
+    "rejected": "negative",
+    "sampling": "balanced",
+    "kb_share": 0.5,  # chosen by the development measurement (docs/benchmark.md)
+    "bank_defects": 0.5,
+}
 PROTOCOL_OVERRIDES: dict[str, dict[str, Any]] = {
     "v0": {},  # the paper's one-generation retraining
-    "v1": {  # the lifelong benchmark's (LCD-v1; docs/benchmark.md)
-        "rejected": "negative",
-        "sampling": "balanced",
-        "kb_share": 0.5,  # chosen by the development measurement (docs/benchmark.md)
-        "bank_defects": 0.5,
-    },
+    "v1": _V1,
+    # LCD-v2 (docs/benchmark.md, "LCD-v2"): v1's, the decoder's rate falling to 0 over each retraining (chosen by
+    # development measurement: half the noise of one retraining, more headroom over five drives)
+    "v2": {**_V1, "retrain_schedule": "cosine"},
 }
 """The retraining of each protocol, as ``LifelongConfig`` overrides over the preset's."""
 

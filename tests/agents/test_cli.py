@@ -53,12 +53,20 @@ def test_protocol_flag_picks_the_registered_id(capsys):
     import lcd_env  # noqa: F401
     from agents.commands import registered_id
 
-    assert [registered_id(p, v) for p, v in [("tiny", "v0"), ("quick", "v0"), ("tiny", "v1"), ("quick", "v1")]] == [
-        "LCD-Tiny-v0", "LCD-v0", "LCD-Tiny-v1", "LCD-v1"]  # fmt: skip
-    assert all(registered_id(p, "v1") in gym.registry for p in ("tiny", "quick"))
+    pairs = [
+        ("tiny", "v0"),
+        ("quick", "v0"),
+        ("tiny", "v1"),
+        ("quick", "v1"),
+        ("tiny", "v2"),
+        ("quick", "v2"),
+    ]
+    assert [registered_id(p, v) for p, v in pairs] == [
+        "LCD-Tiny-v0", "LCD-v0", "LCD-Tiny-v1", "LCD-v1", "LCD-Tiny-v2", "LCD-v2"]  # fmt: skip
+    assert all(registered_id(p, v) in gym.registry for p in ("tiny", "quick") for v in ("v1", "v2"))
     with pytest.raises(SystemExit) as exc:
-        main(["compare", "--protocol", "v2", "--agents", "paper"])
-    assert exc.value.code == 2 and "invalid choice: 'v2'" in capsys.readouterr().err
+        main(["compare", "--protocol", "v9", "--agents", "paper"])
+    assert exc.value.code == 2 and "invalid choice: 'v9'" in capsys.readouterr().err
 
 
 def test_lcd_compare_warm_only_trains_each_rooms_generation_1_once_and_runs_no_episode(tmp_path, capsys):

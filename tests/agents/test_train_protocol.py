@@ -4,32 +4,35 @@ import pytest
 
 from agents import imitation
 from agents.common.args import CommonArgs
-from lcd_env.benchmark import EVALUATION_SEEDS
+from lcd_env.benchmark import BENCHMARK_SEEDS, EVALUATION_SEEDS
 
 
 @pytest.mark.parametrize(("preset", "protocol", "env_id"),
                          [("tiny", "v0", "LCD-Tiny-v0"), ("quick", "v0", "LCD-v0"),
-                          ("tiny", "v1", "LCD-Tiny-v1"), ("quick", "v1", "LCD-v1")])  # fmt: skip
+                          ("tiny", "v1", "LCD-Tiny-v1"), ("quick", "v1", "LCD-v1"),
+                          ("tiny", "v2", "LCD-Tiny-v2"), ("quick", "v2", "LCD-v2")])  # fmt: skip
 def test_the_protocol_picks_the_env_id(preset, protocol, env_id):
     args = CommonArgs(preset=preset, protocol=protocol, train_seeds=(0, 1), eval_seeds=(2,))
     assert args.env_spec()[0] == env_id
     assert "--protocol " + protocol in args.command()
 
 
+@pytest.mark.parametrize("protocol", ["v1", "v2"])
 @pytest.mark.parametrize("where", ["train_seeds", "eval_seeds"])
-def test_the_benchmarks_evaluation_seeds_are_refused_for_training_and_tuning(where):
+@pytest.mark.parametrize("benchmark", sorted(BENCHMARK_SEEDS))
+def test_the_benchmarks_evaluation_seeds_are_refused_for_training_and_tuning(where, protocol, benchmark):
+    seed = BENCHMARK_SEEDS[benchmark][-1]  # any id's seeds, at either lifelong protocol
+    assert seed in EVALUATION_SEEDS
     seeds = {"train_seeds": (0, 1), "eval_seeds": (2,)}
-    seeds[where] = (*seeds[where], EVALUATION_SEEDS[0])
-    with pytest.raises(
-        ValueError, match=f"seeds \\[{EVALUATION_SEEDS[0]}\\] are the benchmark's evaluation seeds"
-    ):
-        CommonArgs(protocol="v1", **seeds)
+    seeds[where] = (*seeds[where], seed)
+    with pytest.raises(ValueError, match=f"seeds \\[{seed}\\] are the benchmark's evaluation seeds"):
+        CommonArgs(protocol=protocol, **seeds)
     CommonArgs(protocol="v0", **seeds)  # the paper's protocol has no declared evaluation seeds
 
 
 def test_bad_protocol_and_imitation_target_are_refused_by_name():
-    with pytest.raises(ValueError, match="protocol must be 'v0' or 'v1', got 'v2'"):
-        CommonArgs(protocol="v2")
+    with pytest.raises(ValueError, match="protocol must be 'v0', 'v1' or 'v2', got 'v3'"):
+        CommonArgs(protocol="v3")
     with pytest.raises(ValueError, match="unknown imitation target 'touch'; valid: oracle, oracle-touch"):
         imitation.Args(target="touch")
     assert imitation.Args(target="oracle-touch").target == "oracle-touch"

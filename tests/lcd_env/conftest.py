@@ -23,3 +23,10 @@ def tiny_kwargs(env_cache: str) -> dict:
         "seed_pool": [0, 1],  # seedless resets reuse two cached rooms
         "lifelong": {"threshold": 0.2, **FAST},
     }
+
+
+@pytest.fixture(scope="session")
+def v1_kwargs(env_cache: str) -> dict:
+    """Kwargs of a fast lifelong-protocol env (LCD-Tiny-v1 and v2): one room, cheap retraining."""
+    return {"workspace": "living_room", "cache_dir": env_cache, "seed_pool": [0],
+            "lifelong": {"threshold": 0.2, **FAST}}  # fmt: skip

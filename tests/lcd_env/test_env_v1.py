@@ -16,14 +16,6 @@ from lcd.detect.checkpoint import load_checkpoint, state_digest
 from lcd_env import LifelongChangeDetectionEnv
 from lcd_env.env import LIFELONG_V1
 
-FAST = {"retrain_iterations": 4, "filter_epochs": 1, "synthetic_pairs": 8}
-
-
-@pytest.fixture(scope="module")
-def v1_kwargs(env_cache: str) -> dict:
-    return {"workspace": "living_room", "cache_dir": env_cache, "seed_pool": [0],
-            "lifelong": {"threshold": 0.2, **FAST}}  # fmt: skip
-
 
 def test_v1_ids_carry_the_lifelong_protocol():
     env = gym.make("LCD-v1", workspace="living_room")  # constructing does not drive or train
@@ -40,7 +32,7 @@ def test_v1_ids_carry_the_lifelong_protocol():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"protocol": "v2"}, "unknown protocol 'v2'; valid: v0, v1"),
+        ({"protocol": "v9"}, "unknown protocol 'v9'; valid: v0, v1, v2"),
         ({"validation_drives": 0}, "validation_drives must be an int >= 1"),
         ({"validation_drives": 2, "dataset": "recordings"}, "a folder dataset has one validation drive"),
         ({"reward_score": "iou"}, "unknown reward_score 'iou'; valid: f, ap"),
@@ -87,8 +79,8 @@ def test_v1_passes_the_sb3_checker(v1_kwargs):
     env.close()
 
 
-def _final_info(kwargs: dict, seed: int = 0) -> dict:
-    env = gym.make("LCD-Tiny-v1", **kwargs)
+def _final_info(kwargs: dict, seed: int = 0, env_id: str = "LCD-Tiny-v1") -> dict:
+    env = gym.make(env_id, **kwargs)
     _, info = env.reset(seed=seed)
     rng, done, total = np.random.default_rng(1), False, 0.0
     while not done:
@@ -117,17 +109,21 @@ def test_v1_episode_ends_with_both_tests_and_average_precision(v1_kwargs, v1_fin
     assert ap["return"] != info["return"]
 
 
-def test_v1_episodes_are_identical_across_processes(v1_kwargs, v1_final):
-    here = v1_final
+def final_info_in_another_process(kwargs: dict, env_id: str = "LCD-Tiny-v1") -> dict:
+    """:func:`_final_info` of the same episode run by a fresh Python process."""
     code = (
         "import json, sys; sys.path.insert(0, 'tests/lcd_env'); import lcd_env; "
         "from test_env_v1 import _final_info; "
-        f"print(json.dumps(_final_info(json.loads({json.dumps(json.dumps(v1_kwargs))}))))"
+        f"print(json.dumps(_final_info(json.loads({json.dumps(json.dumps(kwargs))}), env_id={env_id!r})))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=600
     )
-    assert json.loads(out.stdout.strip().splitlines()[-1]) == json.loads(json.dumps(here))
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_v1_episodes_are_identical_across_processes(v1_kwargs, v1_final):
+    assert final_info_in_another_process(v1_kwargs) == json.loads(json.dumps(v1_final))
 
 
 def test_the_env_runs_the_protocol_the_measurement_tool_names():

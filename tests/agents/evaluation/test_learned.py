@@ -173,6 +173,12 @@ def test_a_v0_summary_of_baselines_gains_no_key_and_an_absent_control_is_named(c
     for r in v0:
         r["provenance"]["env"]["id"] = "LCD-Tiny-v0"
     assert protocol_of(v0) == "v0"
+    v2 = copy.deepcopy(records)
+    for r in v2:
+        r["provenance"]["env"]["id"] = "LCD-Tiny-v2"
+    assert protocol_of(v2) == "v2" and summarise(v2)["score"] == "average_precision"
+    v2[0]["provenance"]["env"]["id"] = "LCD-Tiny-v1"
+    assert protocol_of(v2) == "v0"  # mixed versions: no benchmark's
     assert set(summarise(v0)) == {"agents", "datasets", "cells", "overall", "reference", "score"}
     assert summarise(v0)["score"] == "f_score" and "Per workspace kind" not in table_markdown(summarise(v0))
     assert "gap_share" in summarise(v0, control="oracle-touch")  # asked for: given at v0 too
