@@ -27,25 +27,25 @@ demo: $(STAMP)
 	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --rounds 1 --backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/compare \\"
 	@echo "      --agents paper,paper-no-filter,generic-only,random,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv"
 
-# The lifelong benchmark's learned agents (LCD-v1, quick preset, 5 drives an episode), trained on the
-# development seeds 0 and 1 of the four workspace kinds (8 rooms; never an evaluation seed, 911-913), each
+# The lifelong benchmark's learned agents (LCD-v2, quick preset, 5 drives an episode), trained on the
+# development seeds 0 and 1 of the four workspace kinds (8 rooms; never an evaluation seed: 911-913, 921-926), each
 # room's generation 1 trained once at one torch thread (the benchmark's cache key) and kept in runs/cache:
-#   imitation-v1   behaviour cloning of oracle-touch, one fold per held-out kind (leave-one-kind-out); its
-#                  drives (runs/agents/imitation-v1/drives.npz) also fit the RL agents' starting points;
-#   reinforce-v1   REINFORCE on the validation reward, started from imitation fitted on all 8 rooms;
-#   dvrl-v1        DVRL's value estimator, started from imitation fitted in its shape on all 8 rooms;
-#   ppo-v1         MaskablePPO with the set policy, from scratch.
+#   imitation-v2   behaviour cloning of oracle-touch, one fold per held-out kind (leave-one-kind-out); its
+#                  drives (runs/agents/imitation-v2/drives.npz) also fit the RL agents' starting points;
+#   reinforce-v2   REINFORCE on the validation reward, started from imitation fitted on all 8 rooms;
+#   dvrl-v2        DVRL's value estimator, started from imitation fitted in its shape on all 8 rooms;
+#   ppo-v2         MaskablePPO with the set policy, from scratch.
 # RL_STEPS drives each (one retraining per drive). Models land in agents/models/.
 RL_STEPS ?= 160
 LCD1 := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 train
-V1 := --protocol v1 --preset quick --workspace random --train-seeds 0,1 --eval-freq 0 \
+V2 := --protocol v2 --preset quick --workspace random --train-seeds 0,1 --eval-freq 0 \
 	--cache-dir runs/cache --no-progress-bar
 R := runs/agents
 KINDS := convenience_store living_room conference_room corridor
-IMIT := $(R)/imitation-v1/corridor/model.json
+IMIT := $(R)/imitation-v2/corridor/model.json
 # The 8 rooms' generation 1 first, in two halves that `make -j2` trains side by side (a cached room costs
 # its reset); every trainer below then finds its rooms in runs/cache, and no two processes train one room.
-WARM := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 compare --protocol v1 --preset quick --seeds 0,1 \
+WARM := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 compare --protocol v2 --preset quick --seeds 0,1 \
 	--agents paper --cache runs/cache --warm-only --quiet
 gen1-dev: gen1-dev-a gen1-dev-b
 gen1-dev-a: | $(STAMP)
@@ -54,28 +54,28 @@ gen1-dev-b: | $(STAMP)
 	$(WARM) --datasets CR-1,COR-1
 # one rule per model: a model whose files exist is kept (remove its runs/agents folder to train it again)
 $(IMIT): | $(STAMP) gen1-dev
-	$(LCD1) --agent imitation $(V1) --target oracle-touch --leave-one-kind-out --out $(R)/imitation-v1
-$(R)/imitation-v1-all/model.json: $(IMIT)
-	$(LCD1) --agent imitation $(V1) --target oracle-touch --drives $(R)/imitation-v1 --out $(R)/imitation-v1-all
-$(R)/imitation-v1-dvrl-start/model.json: $(IMIT)
-	$(LCD1) --agent imitation $(V1) --target oracle-touch --drives $(R)/imitation-v1 --marginal-feature prob_mean \
-		--out $(R)/imitation-v1-dvrl-start
-$(R)/reinforce-v1/model.json: $(R)/imitation-v1-all/model.json
-	$(LCD1) --agent reinforce $(V1) --timesteps $(RL_STEPS) --episodes-per-update 2 --checkpoint-freq 0 \
-		--init-from $(R)/imitation-v1-all --out $(R)/reinforce-v1
-$(R)/dvrl-v1/model.json: $(R)/imitation-v1-dvrl-start/model.json
-	$(LCD1) --agent dvrl $(V1) --timesteps $(RL_STEPS) --checkpoint-freq 0 \
-		--init-from $(R)/imitation-v1-dvrl-start --out $(R)/dvrl-v1
-$(R)/ppo-v1/model.json: | $(STAMP) gen1-dev
-	$(LCD1) --agent maskable-ppo-set $(V1) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \
-		--out $(R)/ppo-v1
-learned-agents: $(IMIT) $(R)/reinforce-v1/model.json $(R)/dvrl-v1/model.json $(R)/ppo-v1/model.json
-	for m in reinforce-v1 dvrl-v1 ppo-v1; do mkdir -p agents/models/$$m && \
+	$(LCD1) --agent imitation $(V2) --target oracle-touch --leave-one-kind-out --out $(R)/imitation-v2
+$(R)/imitation-v2-all/model.json: $(IMIT)
+	$(LCD1) --agent imitation $(V2) --target oracle-touch --drives $(R)/imitation-v2 --out $(R)/imitation-v2-all
+$(R)/imitation-v2-dvrl-start/model.json: $(IMIT)
+	$(LCD1) --agent imitation $(V2) --target oracle-touch --drives $(R)/imitation-v2 --marginal-feature prob_mean \
+		--out $(R)/imitation-v2-dvrl-start
+$(R)/reinforce-v2/model.json: $(R)/imitation-v2-all/model.json
+	$(LCD1) --agent reinforce $(V2) --timesteps $(RL_STEPS) --episodes-per-update 2 --checkpoint-freq 0 \
+		--init-from $(R)/imitation-v2-all --out $(R)/reinforce-v2
+$(R)/dvrl-v2/model.json: $(R)/imitation-v2-dvrl-start/model.json
+	$(LCD1) --agent dvrl $(V2) --timesteps $(RL_STEPS) --checkpoint-freq 0 \
+		--init-from $(R)/imitation-v2-dvrl-start --out $(R)/dvrl-v2
+$(R)/ppo-v2/model.json: | $(STAMP) gen1-dev
+	$(LCD1) --agent maskable-ppo-set $(V2) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \
+		--out $(R)/ppo-v2
+learned-agents: $(IMIT) $(R)/reinforce-v2/model.json $(R)/dvrl-v2/model.json $(R)/ppo-v2/model.json
+	for m in reinforce-v2 dvrl-v2 ppo-v2; do mkdir -p agents/models/$$m && \
 		cp $(R)/$$m/model.* agents/models/$$m/ || exit 1; done
-	for k in $(KINDS); do mkdir -p agents/models/imitation-v1/$$k && \
-		cp $(R)/imitation-v1/$$k/model.pt $(R)/imitation-v1/$$k/model.json agents/models/imitation-v1/$$k/ || exit 1; done
-	mkdir -p results/agents-v1 && $(PY) -m agents.curves $(R)/imitation-v1 $(R)/reinforce-v1 $(R)/dvrl-v1 $(R)/ppo-v1 \
-		--out results/agents-v1/curves.png
+	for k in $(KINDS); do mkdir -p agents/models/imitation-v2/$$k && \
+		cp $(R)/imitation-v2/$$k/model.pt $(R)/imitation-v2/$$k/model.json agents/models/imitation-v2/$$k/ || exit 1; done
+	mkdir -p results/agents-v2 && $(PY) -m agents.curves $(R)/imitation-v2 $(R)/reinforce-v2 $(R)/dvrl-v2 $(R)/ppo-v2 \
+		--out results/agents-v2/curves.png
 
 # The shipped learned agents, one fold per held-out seed (0, 1, 2), each trained on LCD-v0 (quick, 1 drive
 # per episode, every workspace kind) over the two other seeds: REINFORCE with leave-one-out replays, and

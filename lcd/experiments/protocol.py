@@ -216,7 +216,7 @@ def _parse_variant(spec: str) -> tuple[str, dict[str, Any]]:
     return name, overrides
 
 
-def _records(out: Path) -> list[dict[str, Any]]:
+def load_records(out: Path) -> list[dict[str, Any]]:
     """The records in ``out``, each policy under its current name (``none`` is ``generic-only``)."""
     recs = [json.loads(path.read_text()) for path in sorted((out / "records").glob("*.json"))]
     return [{**r, "policy": current_name(r["policy"])} for r in recs]
@@ -230,7 +230,7 @@ def _done(out: Path, ep: Episode) -> bool:
 def summary(out: Path) -> str:
     """A markdown table of the final generation: test F / AP, seen F / AP per (variant, policy)."""
     rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for rec in _records(out):
+    for rec in load_records(out):
         rows.setdefault((rec["variant"], rec["policy"]), []).append(rec)
     lines = [
         "| variant | policy | n | test F | test AP | seen F | seen AP | admitted real % |",
@@ -269,7 +269,7 @@ def _paired(recs: dict[Any, dict[str, Any]], units: list[Any], variant: str, pol
 def contrasts(out: Path, score: str = "average_precision") -> str:
     """Per variant, paired over datasets: the paper's policy against generation 1, the anti-oracle,
     each ground-truth control and its noise floor (variant ``<name>-salt1``, the paper's policy)."""
-    recs = {(r["dataset"], r["seed"], r["variant"], r["policy"]): r for r in _records(out)}
+    recs = {(r["dataset"], r["seed"], r["variant"], r["policy"]): r for r in load_records(out)}
     variants = sorted({k[2] for k in recs if not k[2].endswith("-salt1")})
     lines = ["| variant | datasets | paper | paper - gen. 1 | paper - anti-oracle | oracle - paper | "
              "oracle-touch - paper | noise floor - paper |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -334,7 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from lcd.experiments.protocol_plots import draw_figures
 
         keep = None if args.figure_variants is None else set(args.figure_variants.split(","))
-        recs = [r for r in _records(args.out) if (keep is None or r["variant"] in keep)
+        recs = [r for r in load_records(args.out) if (keep is None or r["variant"] in keep)
                 and r["policy"] in map(current_name, args.policies.split(","))]  # fmt: skip
         for path in draw_figures(recs, args.figures, _command()):
             print(path)

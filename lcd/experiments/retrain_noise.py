@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from lcd.experiments.protocol import _records
+from lcd.experiments.protocol import load_records
 
 SALT = re.compile(r"^(?P<family>.+?)-salt(?P<salt>\d+)$")
 SCORES = ("average_precision", "f_score")
@@ -95,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not (args.out / "records").is_dir():
         p.error(f"{args.out / 'records'} is not a folder of records")
-    rows = spreads(_records(args.out), args.score)
+    rows = spreads(load_records(args.out), args.score)
     if not rows:
         p.error(f"no variant in {args.out} holds two retraining salts of one dataset")
     print(table(rows, args.score))

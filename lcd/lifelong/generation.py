@@ -22,7 +22,7 @@ from lcd.detect.config import DetectorConfig
 from lcd.detect.cscd import CSCDNet
 from lcd.detect.train import retrain_decoder
 from lcd.kb import DetectedEntry, KnowledgeBase, PriorEntry, RejectedEntry
-from lcd.lifelong.config import LifelongConfig
+from lcd.lifelong.config import RETRAIN_SCHEDULES, LifelongConfig
 from lcd.lifelong.observe import Observation
 from lcd.lifelong.policy import Admission
 from lcd.lifelong.training import balanced_set, retraining_set
@@ -87,8 +87,8 @@ def retrain_rate(schedule: str, peak: float, iterations: int) -> Callable[[int],
     else half a cosine from ``peak`` at step 0 to 0 after the last step."""
     if schedule == "constant":
         return None
-    if schedule != "cosine":
-        raise ValueError(f"unknown retrain schedule {schedule!r}; valid: constant, cosine")
+    if schedule not in RETRAIN_SCHEDULES:
+        raise ValueError(f"unknown retrain schedule {schedule!r}; valid: {', '.join(RETRAIN_SCHEDULES)}")
     return lambda it: peak * 0.5 * (1.0 + math.cos(math.pi * it / max(iterations, 1)))
 
 
