@@ -1,8 +1,10 @@
 """Remake a comparison's table, summary and plots from its episode records alone: runs nothing.
 
-``python -m agents.evaluation.report OUT`` reads every ``OUT/episodes/<agent>/<dataset>/seed<k>.json``
+``python -m agents.evaluation.report OUT [MORE ...]`` reads every ``OUT/episodes/<agent>/<dataset>/seed<k>.json``
 that ``lcd compare`` wrote (any lcd version: a record needs only agent,
-dataset, seed and its test scores), summarises them (:func:`agents.evaluation.compare.summarise`)
+dataset, seed and its test scores), and those of further folders (e.g. the
+benchmark's control episodes, :mod:`agents.evaluation.imported`; one episode
+in two folders is an error), summarises them (:func:`agents.evaluation.compare.summarise`)
 and writes ``table.md``, ``summary.json``, ``episodes.json``, ``episodes.csv``
 and the plots next to them, or under ``--to``. Neither the env nor a
 generation-1 cache is needed, nor the flags the comparison ran with.
@@ -28,13 +30,7 @@ def _dataset_order(dataset: str) -> tuple[int, str]:
     return (ALL_DATASETS.index(dataset), "") if dataset in ALL_DATASETS else (len(ALL_DATASETS), dataset)
 
 
-def read_records(
-    out: Path, reference: str = "paper", agents: Sequence[str] | None = None
-) -> list[dict[str, Any]]:
-    """The episode records under ``out/episodes``: ``reference`` first, then by agent, dataset (paper order), seed.
-
-    ``agents`` keeps only those agents, in that order (a name without records is an error).
-    """
+def _folder_records(out: Path) -> list[tuple[Path, dict[str, Any]]]:
     root = Path(out) / "episodes"
     paths = sorted(root.glob("*/*/seed*.json"))
     if not paths:
@@ -50,7 +46,34 @@ def read_records(
         missing = [k for k in ("agent", "dataset", "seed", "test") if k not in rec]
         if missing:
             raise ValueError(f"{path}: not an episode record (no {', '.join(missing)})")
-        records.append(rec)
+        records.append((path, rec))
+    return records
+
+
+def read_records(
+    out: Path | Sequence[Path], reference: str = "paper", agents: Sequence[str] | None = None
+) -> list[dict[str, Any]]:
+    """The episode records under ``out/episodes`` (each folder's, for several): ``reference`` first, then
+    by agent, dataset (paper order), seed.
+
+    ``agents`` keeps only those agents, in that order (a name without records is an error); one
+    (agent, dataset, seed) in two folders is an error naming both files.
+    """
+    folders = [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
+    if not folders:
+        raise ValueError("no comparison folder given")
+    seen: dict[tuple[str, str, int], Path] = {}
+    records = []
+    for folder in folders:
+        for path, rec in _folder_records(folder):
+            key = (rec["agent"], rec["dataset"], int(rec["seed"]))
+            if key in seen:
+                raise ValueError(
+                    f"{path} and {seen[key]} are both {key[0]}'s episode of {key[1]}, seed {key[2]}"
+                )
+            seen[key] = path
+            records.append(rec)
+    root = folders[0] / "episodes" if len(folders) == 1 else ", ".join(str(f / "episodes") for f in folders)
     found = list(dict.fromkeys(r["agent"] for r in records))
     if agents is not None:
         unknown = [a for a in agents if a not in found]
@@ -67,21 +90,23 @@ def read_records(
 
 
 def report(
-    out: Path,
+    out: Path | Sequence[Path],
     to: Path | None = None,
     reference: str = "paper",
     score: str | None = None,
     agents: Sequence[str] | None = None,
     control: str | None = None,
 ) -> dict[str, Path]:
-    """Summarise the records under ``out`` and write the outputs to ``to`` (default ``out``); their paths.
+    """Summarise the records under ``out`` (one folder or several) and write the outputs to ``to``
+    (default ``out``, the first folder); their paths.
 
     ``score`` defaults to the records' protocol's (F at v0, pixel AP at v1);
     ``control`` adds the gap share (:mod:`agents.evaluation.learned`).
     """
     records = read_records(out, reference, agents)
     summary = summarise(records, reference=reference, score=score, control=control)
-    return write_outputs(records, summary, Path(to or out))
+    first = Path(out) if isinstance(out, (str, Path)) else Path(out[0])
+    return write_outputs(records, summary, Path(to or first))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,8 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Remake table.md, summary.json, episodes.csv/json and the plots of an `lcd compare` "
         "folder from its episode records (runs no episode).",
     )
-    p.add_argument("out", type=Path, help="the comparison folder (holds episodes/)")
-    p.add_argument("--to", type=Path, default=None, help="write the outputs here instead of OUT")
+    p.add_argument("out", type=Path, nargs="+",
+                   help="the comparison folder (holds episodes/); more folders add their episodes")  # fmt: skip
+    p.add_argument("--to", type=Path, default=None, help="write the outputs here instead of the first OUT")
     p.add_argument("--reference", default="paper", help="the agent every other is paired against")
     p.add_argument(
         "--score",
