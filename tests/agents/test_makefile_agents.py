@@ -43,7 +43,7 @@ def test_every_training_line_builds_its_args(target, tmp_path):
         args = args_from_namespace(ns)
         assert args.agent == words[words.index("--agent") + 1]
         if target == "learned-agents":
-            assert args.protocol == "v1" and tuple(args.train_seeds) == (0, 1)
+            assert args.protocol == "v2" and tuple(args.train_seeds) == (0, 1)
 
 
 def test_the_warm_up_covers_every_training_room(tmp_path):
@@ -65,7 +65,7 @@ def test_the_warm_up_covers_every_training_room(tmp_path):
             continue
         words = shlex.split(line)
         ns = build_parser().parse_args(words[words.index("compare") :])
-        assert ns.warm_only and ns.protocol == "v1" and ns.preset == "quick" and ns.cache == "runs/cache"
+        assert ns.warm_only and ns.protocol == "v2" and ns.preset == "quick" and ns.cache == "runs/cache"
         assert words[0] == "LCD_GEN1_THREADS=1"  # the trainers' cache key
         rooms |= {
             (kind, s) for kind, _ in parse_datasets(ns.datasets.split(",")) for s in parse_seeds(ns.seeds)
