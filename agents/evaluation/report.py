@@ -50,6 +50,24 @@ def _folder_records(out: Path) -> list[tuple[Path, dict[str, Any]]]:
     return records
 
 
+def _check_generation1(
+    rec: dict[str, Any], path: Path, gen1: dict[tuple[str, int], tuple[str, Path]]
+) -> None:
+    """Every episode of one room and seed names one generation-1 detector (where its record names one)."""
+    initial = rec.get("initial") or {}
+    digest = initial.get("gen1_sha256")
+    if not digest:
+        return
+    room = (initial.get("workspace") or rec["dataset"], int(rec["seed"]))
+    first = gen1.setdefault(room, (digest, path))
+    if first[0] != digest:
+        raise ValueError(
+            f"{path} and {first[1]} ran on different generation-1 detectors of {room[0]}, seed {room[1]} "
+            f"({digest[:12]} against {first[0][:12]}): the episodes of one room and seed must share it "
+            "(were they run on another CPU kind or at other torch threads?)"
+        )
+
+
 def read_records(
     out: Path | Sequence[Path], reference: str = "paper", agents: Sequence[str] | None = None
 ) -> list[dict[str, Any]]:
@@ -57,12 +75,14 @@ def read_records(
     by agent, dataset (paper order), seed.
 
     ``agents`` keeps only those agents, in that order (a name without records is an error); one
-    (agent, dataset, seed) in two folders is an error naming both files.
+    (agent, dataset, seed) in two folders is an error naming both files, and so are two episodes of one
+    room and seed (a cluster) that name different generation-1 detectors (``initial.gen1_sha256``).
     """
     folders = [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
     if not folders:
         raise ValueError("no comparison folder given")
     seen: dict[tuple[str, str, int], Path] = {}
+    gen1: dict[tuple[str, int], tuple[str, Path]] = {}
     records = []
     for folder in folders:
         for path, rec in _folder_records(folder):
@@ -72,6 +92,7 @@ def read_records(
                     f"{path} and {seen[key]} are both {key[0]}'s episode of {key[1]}, seed {key[2]}"
                 )
             seen[key] = path
+            _check_generation1(rec, path, gen1)
             records.append(rec)
     root = folders[0] / "episodes" if len(folders) == 1 else ", ".join(str(f / "episodes") for f in folders)
     found = list(dict.fromkeys(r["agent"] for r in records))

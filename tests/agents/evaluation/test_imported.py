@@ -100,6 +100,12 @@ def test_imports_write_records_that_the_report_reads_beside_a_comparison(protoco
     assert files["table"].parent == tmp_path / "b" and "oracle-touch" in files["table"].read_text()
     with pytest.raises(ValueError, match="are both paper's episode of LR-1, seed 0"):
         read_records([tmp_path / "b", tmp_path / "b"])
+    other = tmp_path / "a" / "episodes" / "oracle-touch" / "LR-1" / "seed0.json"
+    rec = json.loads(other.read_text())
+    rec["initial"]["gen1_sha256"] = "0" * 64
+    other.write_text(json.dumps(rec))
+    with pytest.raises(ValueError, match="different generation-1 detectors of living_room, seed 0"):
+        read_records([tmp_path / "b", tmp_path / "a"])
 
 
 def test_bad_imports_name_what_is_wrong(protocol_dir, tmp_path, capsys):
