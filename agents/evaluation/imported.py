@@ -121,6 +121,7 @@ def import_records(
     record is an error.
     """
     from agents.benchmark_records import read_protocol_records
+    from agents.evaluation.compare import EpisodeSpec
 
     records = read_protocol_records(Path(records_dir))
     written: list[Path] = []
@@ -132,8 +133,7 @@ def import_records(
             )
         for rec in mine:
             episode = protocol_episode(rec, name, env_id, source=f"{rec['episode']}.json")
-            safe = name.replace(":", "_").replace("/", "_")
-            path = Path(out) / "episodes" / safe / rec["dataset"] / f"seed{rec['seed']}.json"
+            path = EpisodeSpec(name, rec["dataset"], int(rec["seed"])).path(Path(out))
             text = json.dumps(episode, indent=1, sort_keys=True) + "\n"
             if path.exists() and path.read_text() != text:
                 raise ValueError(f"{path} exists with other content; remove it to import again")
