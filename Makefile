@@ -16,16 +16,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev,rl,ray]'
 	touch $(STAMP)
 
-# The main job: a quick comparison of admission policies on the living room (LR-1, LR-2, seed 0),
-# the shipped learned agents among them (their fold 0 never trained on seed 0).
-DEMO_AGENTS ?= paper,generic-only,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv
+# The main job: the lifelong benchmark (LCD-v2, quick preset, 5 drives) in the living room (LR-1, seed 2, a
+# development seed no shipped model trained on): the paper's policy, the benchmark's two ground-truth controls
+# (oracle-touch, anti-oracle) and the best learned agent on the development check (its living-room fold never
+# saw a living room). One room and seed decide nothing; the evaluation is in docs/agents.md.
+DEMO_AGENTS ?= paper,oracle-touch,anti-oracle,agents/models/imitation-v2
 demo: $(STAMP)
-	@echo "demo: the living room's generation 1 (a few minutes on 2 cores the first time, then cached in runs/cache), then 12 episodes"
-	$(VENV)/bin/lcd compare --preset quick --datasets LR-1,LR-2 --seeds 0 --agents $(DEMO_AGENTS) \
-		--episode-threads 1 --cache runs/cache --out runs/demo
-	@echo "The full comparison (8 datasets x 3 seeds, 2 episodes at a time; about 35 min here with cached generation-1 detectors):"
-	@echo "  .venv/bin/lcd compare --preset quick --datasets all --seeds 0,1,2 --rounds 1 --backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/compare \\"
-	@echo "      --agents paper,paper-no-filter,generic-only,random,confidence,oracle,agents/models/reinforce-cv,agents/models/imitation-cv"
+	@echo "demo: the living room's generation 1 (about 9 min on 2 cores the first time, then cached in runs/cache), then 4 five-drive episodes, 2 at a time"
+	$(VENV)/bin/lcd compare --protocol v2 --preset quick --datasets LR-1 --seeds 2 --agents $(DEMO_AGENTS) \
+		--backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/demo
+	@echo "The benchmark's evaluation (24 clusters, about 7 core-hours here): results/agents-v2/commands.sh"
 
 # The lifelong benchmark's learned agents (LCD-v2, quick preset, 5 drives an episode), trained on the
 # development seeds 0 and 1 of the four workspace kinds (8 rooms; never an evaluation seed: 911-913, 921-926), each

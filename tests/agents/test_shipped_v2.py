@@ -34,3 +34,45 @@ def test_the_imitation_set_plays_each_kind_with_the_fold_that_held_it_out(kind):
         assert kind not in json.loads((fold / "model.json").read_text())["train_workspaces"]
     with pytest.raises(ValueError, match="no fold held out episode seed 0"):
         model_for_seed(IMITATION, 0, env_id="LCD-v2", workspace=kind)
+
+
+def test_the_demo_plays_lcd_v2_with_models_that_never_saw_its_room_or_seed(tmp_path):
+    """`make demo` is an `lcd compare --protocol v2` line whose learned agents all accept its seed and room."""
+    import shlex
+    import shutil
+    import subprocess
+
+    from agents.cli import build_parser
+    from lcd.experiments.datasets import parse_datasets
+    from lcd.experiments.paper import parse_seeds
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    stamp = tmp_path / "installed"
+    stamp.touch()
+    out = subprocess.run(["make", "-n", "-C", str(ROOT), "demo", f"STAMP={stamp}"], capture_output=True, text=True,
+                         check=True).stdout.replace("\\\n", " ")  # fmt: skip
+    (line,) = [w for w in (shlex.split(x) for x in out.splitlines()) if "compare" in w and "--agents" in w]
+    ns = build_parser().parse_args(line[line.index("compare") :])
+    assert ns.protocol == "v2" and ns.preset == "quick"
+    learned = [a for a in ns.agents.split(",") if "/" in a]
+    assert learned and {"paper", "oracle-touch", "anti-oracle"} <= set(ns.agents.split(","))
+    for workspace, _group in parse_datasets(ns.datasets):
+        for seed in parse_seeds(ns.seeds):
+            for agent in learned:
+                fold = model_for_seed(ROOT / agent, seed, env_id="LCD-v2", workspace=workspace)
+                meta = json.loads((fold / "model.json").read_text())
+                assert seed not in meta["train_seeds"] and workspace not in meta["train_workspaces"]
+
+
+def test_a_model_of_another_preset_is_refused_before_any_episode(tmp_path, capsys):
+    """The quick models' 256 slots against LCD-Tiny-v2's 64: one error naming both, before generation 1."""
+    from agents.cli import main
+
+    cache = tmp_path / "cache"
+    code = main(["compare", "--protocol", "v2", "--preset", "tiny", "--datasets", "LR-1", "--seeds", "2",
+                 "--agents", f"paper,{IMITATION}", "--cache", str(cache), "--out", str(tmp_path / "out"),
+                 "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1 and "256 candidate slots" in err and "LCD-Tiny-v2" in err and "has 64" in err
+    assert not list(cache.glob("gen1-*")) and not (tmp_path / "out" / "episodes").exists()
