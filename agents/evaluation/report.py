@@ -68,6 +68,48 @@ def _check_generation1(
         )
 
 
+def _env_settings(rec: dict[str, Any]) -> dict[str, Any] | None:
+    """The env an episode record ran: its id's registered kwargs with the record's own on top (the cache
+    folder aside; the noise floor's retraining-seed salt taken off), None for a record without provenance."""
+    import gymnasium as gym
+
+    import lcd_env  # noqa: F401  (registers the ids)
+    from agents.baselines import NOISE_FLOOR_SALT
+
+    env = (rec.get("provenance") or {}).get("env")
+    if env is None:
+        return None
+    env_id = env.get("id", "LCD-v0")
+    try:
+        registered = dict(gym.spec(env_id).kwargs)
+    except gym.error.Error:
+        raise ValueError(f"unknown env id {env_id!r}") from None
+    own = {k: v for k, v in env.items() if k not in ("id", "cache_dir")}
+    lifelong = {**(registered.pop("lifelong", None) or {}), **(own.pop("lifelong", None) or {})}
+    if rec.get("agent") == "noise-floor":
+        lifelong["retrain_seed"] = lifelong.get("retrain_seed", 0) - NOISE_FLOOR_SALT
+    if lifelong.get("retrain_seed") == 0:
+        del lifelong["retrain_seed"]
+    return {**registered, **own, "lifelong": lifelong}
+
+
+def _check_env(rec: dict[str, Any], path: Path, first: list[tuple[dict[str, Any], Path]]) -> None:
+    """ValueError when ``rec`` ran another env than the first record with provenance (``first``)."""
+    settings = _env_settings(rec)
+    if settings is None:
+        return  # written by an older lcd: nothing to compare (lcd compare warns when it reads one)
+    if not first:
+        first.append((settings, path))
+        return
+    want, where = first[0]
+    if settings != want:
+        keys = sorted(k for k in set(want) | set(settings) if want.get(k) != settings.get(k))
+        diff = "; ".join(f"{k}: {settings.get(k)!r} against {want.get(k)!r}" for k in keys)
+        raise ValueError(
+            f"{path} and {where} ran different envs ({diff}): a comparison pairs episodes of one env"
+        )
+
+
 def read_records(
     out: Path | Sequence[Path], reference: str = "paper", agents: Sequence[str] | None = None
 ) -> list[dict[str, Any]]:
@@ -76,13 +118,15 @@ def read_records(
 
     ``agents`` keeps only those agents, in that order (a name without records is an error); one
     (agent, dataset, seed) in two folders is an error naming both files, and so are two episodes of one
-    room and seed (a cluster) that name different generation-1 detectors (``initial.gen1_sha256``).
+    room and seed (a cluster) that name different generation-1 detectors (``initial.gen1_sha256``), and
+    two records whose provenance names different env settings (the noise floor's own retraining seed aside).
     """
     folders = [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
     if not folders:
         raise ValueError("no comparison folder given")
     seen: dict[tuple[str, str, int], Path] = {}
     gen1: dict[tuple[str, int], tuple[str, Path]] = {}
+    env: list[tuple[dict[str, Any], Path]] = []
     records = []
     for folder in folders:
         for path, rec in _folder_records(folder):
@@ -93,6 +137,7 @@ def read_records(
                 )
             seen[key] = path
             _check_generation1(rec, path, gen1)
+            _check_env(rec, path, env)
             records.append(rec)
     root = folders[0] / "episodes" if len(folders) == 1 else ", ".join(str(f / "episodes") for f in folders)
     found = list(dict.fromkeys(r["agent"] for r in records))

@@ -237,3 +237,29 @@ def test_the_control_is_no_reference_and_no_learned_agent_of_its_own_table(tmp_p
     assert main([str(tmp_path), "--control", "oracle-touch"]) == 0
     rows = json.loads((tmp_path / "summary.json").read_text())["gap_share"]
     assert {r["agent"]: r["share"] for r in rows} == pytest.approx({LEARNED: 0.5, "runs/agents/ppo-cv": 0.75})
+
+
+def _write_one(out: Path, agent: str, env: dict) -> Path:
+    rec = _record("paper", "LR-1", 0)
+    rec.update(agent=agent, provenance={"env": env, "threads": 1})
+    path = EpisodeSpec(agent, "LR-1", 0).path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rec))
+    return path
+
+
+def test_folders_that_ran_different_envs_are_refused_the_noise_floor_salt_aside(tmp_path):
+    """The registered kwargs count as written (LCD-v2's rounds 5), the noise floor's retrain_seed 1 is its own;
+    another preset, rounds or retraining seed is an error naming both files and the setting."""
+    _write_one(tmp_path / "a", "paper", {"id": "LCD-v2"})
+    _write_one(tmp_path / "b", "noise-floor", {"id": "LCD-v2", "rounds": 5, "lifelong": {"retrain_seed": 1}})
+    _write_one(tmp_path / "b", "oracle-touch", {"id": "LCD-v2", "rounds": 5, "cache_dir": "elsewhere"})
+    assert len(read_records([tmp_path / "a", tmp_path / "b"])) == 3
+    for name, env, what in [("c", {"id": "LCD-Tiny-v2"}, "preset: 'tiny' against 'quick'"),
+                            ("d", {"id": "LCD-v2", "rounds": 3}, "rounds: 3 against 5"),
+                            ("e", {"id": "LCD-v1"}, "protocol: 'v1' against 'v2'"),
+                            ("f", {"id": "LCD-v2", "lifelong": {"retrain_seed": 1}}, "lifelong")]:  # fmt: skip
+        bad = _write_one(tmp_path / name, "anti-oracle", env)
+        with pytest.raises(ValueError, match="ran different envs") as err:
+            read_records([tmp_path / "a", tmp_path / name])
+        assert str(bad) in str(err.value) and what in str(err.value), str(err.value)
