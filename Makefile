@@ -69,13 +69,13 @@ $(R)/dvrl-v2/model.json: $(R)/imitation-v2-dvrl-start/model.json
 $(R)/ppo-v2/model.json: | $(STAMP) gen1-dev
 	$(LCD1) --agent maskable-ppo-set $(V2) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \
 		--out $(R)/ppo-v2
+# the shipped copies in agents/models/, the run folders (sidecar, weights, TensorBoard logs) in $(T), its curves
+T := results/agents-v2/training
 learned-agents: $(IMIT) $(R)/reinforce-v2/model.json $(R)/dvrl-v2/model.json $(R)/ppo-v2/model.json
-	for m in reinforce-v2 dvrl-v2 ppo-v2; do mkdir -p agents/models/$$m && \
-		cp $(R)/$$m/model.* agents/models/$$m/ || exit 1; done
-	for k in $(KINDS); do mkdir -p agents/models/imitation-v2/$$k && \
-		cp $(R)/imitation-v2/$$k/model.pt $(R)/imitation-v2/$$k/model.json agents/models/imitation-v2/$$k/ || exit 1; done
-	mkdir -p results/agents-v2 && $(PY) -m agents.curves $(R)/imitation-v2 $(R)/reinforce-v2 $(R)/dvrl-v2 $(R)/ppo-v2 \
-		--out results/agents-v2/curves.png
+	for m in reinforce-v2 dvrl-v2 ppo-v2 $(addprefix imitation-v2/,$(KINDS)); do \
+		mkdir -p agents/models/$$m $(T)/$$m && cp $(R)/$$m/model.* agents/models/$$m/ && \
+		cp -r $(R)/$$m/model.* $(R)/$$m/tb $(T)/$$m/ || exit 1; done
+	$(PY) -m agents.curves $(T)/imitation-v2 $(T)/reinforce-v2 $(T)/dvrl-v2 $(T)/ppo-v2 --out $(T)/curves.png
 
 # The shipped learned agents, one fold per held-out seed (0, 1, 2), each trained on LCD-v0 (quick, 1 drive
 # per episode, every workspace kind) over the two other seeds: REINFORCE with leave-one-out replays, and
