@@ -3,8 +3,9 @@
 A training run writes ``OUT/model.zip`` (stable-baselines3) or ``OUT/model.pt``
 (a scorer's ``state_dict``) and ``OUT/model.json``, the sidecar: the agent
 name, the exact command, the env id and kwargs, the episode seeds it trained
-on (``train_seeds``: the env's ``seed_pool``) and evaluated on, the git commit of
-the code that trained it (``commit``, :func:`code_commit`), the identity of
+on (``train_seeds``: the env's ``seed_pool``) and evaluated on, the git commit
+the run started from (``commit``, :func:`code_commit`; ``commit_at_save`` too when HEAD
+moved while it trained), the identity of
 every training room's generation-1 detector (``gen1_sha256``, by
 ``"<seed>/<workspace kind>"``; null on the toy), timesteps and library
 versions. A sidecar names no Python module: a model is loaded by its
@@ -71,11 +72,14 @@ def code_commit() -> str:
 
 
 _CLOCK: list[float] = []  # (wall, CPU) seconds when the current training run started
+_COMMIT: list[str] = []  # code_commit() when it started: the code the run loaded
 
 
 def start_clock() -> None:
-    """Mark the start of a training run: the sidecars it writes record the wall and CPU time since."""
+    """Mark the start of a training run: the sidecars it writes record the wall and CPU time since, and the
+    commit the run started from (HEAD may move while it trains)."""
     _CLOCK[:] = [time.perf_counter(), time.process_time()]
+    _COMMIT[:] = [code_commit()]
 
 
 def _elapsed() -> dict[str, float]:
@@ -88,11 +92,15 @@ def _elapsed() -> dict[str, float]:
 
 def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
     """Write ``out/model.json``: ``record`` (:meth:`agents.common.args.CommonArgs.record`) plus format, the wall
-    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, commit, time.
+    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, the commit the
+    run started from (``commit``; ``commit_at_save`` beside it when HEAD moved while it trained), time.
 
     Atomically (:func:`lcd.atomic.write_text_atomic`): a failed write leaves the sidecar that was there, or none,
     never a torn one, which the Makefile's learned-agents rules would take for a trained model."""
-    meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(), "commit": code_commit(),
+    now = code_commit()
+    started = _COMMIT[0] if _COMMIT else now
+    meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(), "commit": started,
+            **({"commit_at_save": now} if now != started else {}),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     path = out / "model.json"
     try:

@@ -54,3 +54,19 @@ def test_a_write_that_fails_half_way_leaves_no_torn_sidecar(tmp_path, before):
     else:
         assert (tmp_path / "model.json").read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ([] if before is None else ["model.json"])
+
+
+def test_the_sidecar_names_the_commit_the_run_started_from(tmp_path, monkeypatch):
+    """HEAD read when the run starts is its ``commit``; where HEAD moved by the save, ``commit_at_save`` too."""
+    from agents.common import sidecar
+
+    monkeypatch.setattr(sidecar, "_COMMIT", [])  # this test's run only
+    monkeypatch.setattr(sidecar, "_CLOCK", [])
+    heads = iter(["a" * 40, "b" * 40, "b" * 40, "b" * 40])
+    monkeypatch.setattr(sidecar, "code_commit", lambda: next(heads))
+    sidecar.start_clock()
+    moved = json.loads(write_sidecar(tmp_path, RECORD).read_text())
+    assert moved["commit"] == "a" * 40 and moved["commit_at_save"] == "b" * 40
+    sidecar.start_clock()
+    still = json.loads(write_sidecar(tmp_path, RECORD).read_text())
+    assert still["commit"] == "b" * 40 and "commit_at_save" not in still
