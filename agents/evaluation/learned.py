@@ -227,8 +227,8 @@ def _gap_markdown(summary: Mapping[str, Any]) -> list[str]:
     lines = ["", f"Share of the gap between `{ref}` and `{control}` that each agent closes "
              f"({_score_name(summary['score'])}): mean over clusters of (agent - {ref}) / mean over clusters of "
              f"({control} - {ref}), over the (dataset, seed) episodes all three share; 0 is `{ref}`, 1 is "
-             f"`{control}`. Paired bootstrap 95 % interval (BCa) over those clusters, both means over the "
-             "same resample:", "",
+             f"`{control}`; none ('-') where `{control}` is not above `{ref}` (no gap to close). Paired bootstrap "
+             "95 % interval (BCa) over those clusters, both means over the same resample:", "",
              "| agent | clusters | agent gain | control gain | share | 95 % interval |",
              "|---|---|---|---|---|---|"]  # fmt: skip
     if not summary["gap_share"]:

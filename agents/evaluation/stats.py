@@ -225,7 +225,7 @@ class GapShare:
     clusters: int  # clusters in which the agent, the control and the reference all have episodes
     agent_gain: float  # mean over those clusters of (agent - reference)
     control_gain: float  # mean over those clusters of (control - reference)
-    share: float  # agent_gain / control_gain (NaN where control_gain is 0 or there are no clusters)
+    share: float  # agent_gain / control_gain (NaN where control_gain is not above 0 or there are no clusters)
     ci_low: float  # paired bootstrap interval of ``share`` (NaN for fewer than two clusters)
     ci_high: float
 
@@ -246,7 +246,8 @@ def gap_share(
     clusters with replacement and takes both means over the *same* draw, so
     what the two have in common (the reference's luck in a cluster) cancels;
     BCa by default (jackknife over clusters), percentile on request or where
-    BCa is undefined. Resamples whose control mean is 0 are left out.
+    BCa is undefined. Resamples whose control mean is 0 are left out. Where the control's mean gain is not
+    above 0 there is no gap to close: share and interval are NaN.
     """
     _check_bootstrap(level, n_resamples, method)
     a, c = _as_1d(agent_diff, "gap_share"), _as_1d(control_diff, "gap_share")
@@ -255,6 +256,8 @@ def gap_share(
     n = len(a)
     if n == 0:
         return GapShare(0, math.nan, math.nan, math.nan, math.nan, math.nan)
+    if not c.mean() > 0.0:  # no gap to close: the control is not above the reference
+        return GapShare(n, float(a.mean()), float(c.mean()), math.nan, math.nan, math.nan)
     share = float(_ratio_of_means(np.array(a.mean()), np.array(c.mean())))
     ci = (math.nan, math.nan)
     if n >= 2 and not math.isnan(share):

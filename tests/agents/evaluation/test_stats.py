@@ -205,6 +205,8 @@ def test_gap_share_by_hand():
     assert half.share == pytest.approx(0.5) and half.ci_low == pytest.approx(0.5) == half.ci_high
     assert math.isnan(gap_share([1.0], [2.0]).ci_low) and gap_share([1.0], [2.0]).share == 0.5
     assert math.isnan(gap_share([1.0, 2.0], [1.0, -1.0]).share)  # no gap to close
+    below = gap_share([1.0, 2.0], [-1.0, -2.0])  # the control below the reference: no gap either, not +1
+    assert math.isnan(below.share) and math.isnan(below.ci_low) and below.control_gain == -1.5
     assert gap_share([], []).clusters == 0
     with pytest.raises(ValueError, match="paired differences, got 2 and 3 clusters"):
         gap_share([1.0, 2.0], [1.0, 2.0, 3.0])
