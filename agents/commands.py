@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -206,9 +207,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from lcd.experiments.paper import parse_seeds
     from lcd.sim.config import WORKSPACE_CODES
 
-    agents = [a.strip() for a in args.agents.split(",") if a.strip()]
+    # a saved model's path in one spelling ("./m/", "m"): one agent, one records folder
+    names = [x.strip() for x in args.agents.split(",") if x.strip()]
+    agents = [os.path.normpath(a) if Path(a).exists() else a for a in names]
     if not agents:
         raise UsageError("--agents needs at least one agent")
+    if len(set(agents)) < len(agents):
+        twice = sorted({a for a in agents if agents.count(a) > 1})
+        raise UsageError(f"--agents names {', '.join(twice)} more than once")
     for name in agents:
         check_agent("--agents", name)
     if args.control is not None and (args.control not in agents or args.control == "paper"):

@@ -11,6 +11,8 @@ import pytest
 
 from agents.cli import main
 
+MODEL = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "agents",
+                     "models", "imitation-v2")  # a saved model, spelt twice below  # fmt: skip
 TOY_TRAIN = ["train", "--agent", "reinforce", "--env", "toy", "--timesteps", "8", "--no-progress-bar",
              "--no-tensorboard"]  # fmt: skip
 
@@ -25,6 +27,14 @@ def one_error_line(capsys, command: str) -> str:
     "argv, names",
     [
         (["compare", "--agents", "paper,nosuch", "--preset", "tiny"], "--agents: unknown agent 'nosuch'"),
+        (
+            ["compare", "--agents", "paper,oracle,paper", "--preset", "tiny"],
+            "--agents names paper more than once",
+        ),
+        (
+            ["compare", "--agents", f"paper,{MODEL},{MODEL}/.//", "--preset", "tiny"],
+            f"names {MODEL} more than once",
+        ),
         (["compare", "--datasets", "LR-3", "--preset", "tiny"], "--datasets: unknown dataset 'LR-3'"),
         (
             ["compare", "--seeds", "0,x", "--preset", "tiny"],
