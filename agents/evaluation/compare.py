@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from agents.evaluation.backends import Backend, Episodes, executor, warm_generation1
+from agents.evaluation.load import check_learned
 from agents.evaluation.stats import EXACT_MAX, compare_to_reference
 from lcd.experiments.harness import RecordStore, write_record
 
@@ -80,38 +81,6 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
     return json.loads(json.dumps(prov))  # JSON-native, as a record read back holds it
 
 
-def env_slots(env_kwargs: dict[str, Any]) -> int:
-    """The candidate slots of the comparison's env: its ``max_candidates``, or its preset's default."""
-    import gymnasium as gym
-
-    import lcd_env  # noqa: F401  (registers the ids)
-    from lcd_env.settings import DEFAULT_MAX_CANDIDATES
-
-    merged = {**gym.spec(env_kwargs.get("id", "LCD-v0")).kwargs, **env_kwargs}
-    if merged.get("max_candidates") is not None:
-        return int(merged["max_candidates"])
-    return DEFAULT_MAX_CANDIDATES[merged.get("preset", "quick")]
-
-
-def check_learned(spec: EpisodeSpec, env_kwargs: dict[str, Any]) -> None:
-    """``ValueError`` unless the saved model ``spec.agent`` may play ``spec``'s episode in this env.
-
-    The fold that plays it must not have trained on the episode's seed
-    (:func:`agents.common.sidecar.model_for_seed`) and must have as many
-    candidate slots as the env (a model of another preset cannot read its observations).
-    """
-    from agents.common.sidecar import model_for_seed, read_sidecar
-
-    fold = model_for_seed(spec.agent, spec.seed, workspace=spec.workspace)
-    meta, _ = read_sidecar(fold)
-    want, have = meta.get("max_candidates"), env_slots(env_kwargs)
-    if want is not None and int(want) != have:
-        raise ValueError(
-            f"{fold}: agent {meta.get('agent')} has {want} candidate slots (trained on {meta.get('env_id')}); "
-            f"this comparison's env ({env_kwargs.get('id', 'LCD-v0')}) has {have}: compare it at its own preset"
-        )
-
-
 def run_specs(
     specs: Sequence[EpisodeSpec],
     out: Path,
@@ -128,7 +97,7 @@ def run_specs(
     backend = backend or Backend()
     for spec in specs:  # refuse a learned agent on its own training seeds, or the wrong env, before any work
         if Path(spec.agent).exists():
-            check_learned(spec, env_kwargs)
+            check_learned(spec.agent, spec.seed, spec.workspace, env_kwargs)
     units = [(s.agent, s.dataset, s.seed) for s in specs]
     provs = {u: provenance(EpisodeSpec(*u), env_kwargs, backend.threads) for u in units}
     store: RecordStore[tuple[str, str, int]] = RecordStore(

@@ -1,4 +1,5 @@
-"""An agent from what a command names: a baseline's name, a saved model's path, or a set of folds."""
+"""An agent from what a command names: a baseline's name, a saved model's path, or a set of folds; and the
+comparison's up-front check that a saved model may play an episode (:func:`check_learned`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import gymnasium as gym
 from agents.baselines import make_baseline
 from agents.common.agent import Agent
 from agents.common.loading import env_id_of, load_learned
-from agents.common.sidecar import fold_models, model_for_seed
+from agents.common.sidecar import fold_models, model_for_seed, read_sidecar
 
 
 def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: int | None = None) -> Agent:
@@ -35,3 +36,32 @@ def load_agent(path_or_name: str, env: gym.Env[Any, Any] | None = None, seed: in
     if folds is not None:
         agent.name = str(path_or_name)
     return agent
+
+
+def env_slots(env_kwargs: dict[str, Any]) -> int:
+    """The candidate slots of the comparison's env: its ``max_candidates``, or its preset's default."""
+    import lcd_env  # noqa: F401  (registers the ids)
+    from lcd_env.settings import DEFAULT_MAX_CANDIDATES
+
+    merged = {**gym.spec(env_kwargs.get("id", "LCD-v0")).kwargs, **env_kwargs}
+    if merged.get("max_candidates") is not None:
+        return int(merged["max_candidates"])
+    return DEFAULT_MAX_CANDIDATES[merged.get("preset", "quick")]
+
+
+def check_learned(path: str, seed: int, workspace: str | None, env_kwargs: dict[str, Any]) -> None:
+    """``ValueError`` unless the saved model ``path`` may play episode ``seed`` (of kind ``workspace``) in the
+    env that ``env_kwargs`` make (``id`` and its settings, as a comparison's).
+
+    The fold that plays it must not have trained on the episode's seed
+    (:func:`agents.common.sidecar.model_for_seed`) and must have as many
+    candidate slots as the env (a model of another preset cannot read its observations).
+    """
+    fold = model_for_seed(path, seed, workspace=workspace)
+    meta, _ = read_sidecar(fold)
+    want, have = meta.get("max_candidates"), env_slots(env_kwargs)
+    if want is not None and int(want) != have:
+        raise ValueError(
+            f"{fold}: agent {meta.get('agent')} has {want} candidate slots (trained on {meta.get('env_id')}); "
+            f"this comparison's env ({env_kwargs.get('id', 'LCD-v0')}) has {have}: compare it at its own preset"
+        )
