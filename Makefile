@@ -35,7 +35,9 @@ demo: $(STAMP)
 #   reinforce-v2   REINFORCE on the validation reward, started from imitation fitted on all 8 rooms;
 #   dvrl-v2        DVRL's value estimator, started from imitation fitted in its shape on all 8 rooms;
 #   ppo-v2         MaskablePPO with the set policy, from scratch.
-# RL_STEPS drives each (one retraining per drive). Models land in agents/models/.
+# RL_STEPS drives each (one retraining per drive). Models land in agents/models/. REINFORCE and DVRL save their
+# loop state every 20 drives and resume from it (--resume: an interrupted make goes on where it stopped, to the
+# same bytes); MaskablePPO (stable-baselines3) starts again.
 RL_STEPS ?= 160
 LCD1 := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 train
 V2 := --protocol v2 --preset quick --workspace random --train-seeds 0,1 --eval-freq 0 \
@@ -61,10 +63,10 @@ $(R)/imitation-v2-dvrl-start/model.json: $(IMIT)
 	$(LCD1) --agent imitation $(V2) --target oracle-touch --drives $(R)/imitation-v2 --marginal-feature prob_mean \
 		--out $(R)/imitation-v2-dvrl-start
 $(R)/reinforce-v2/model.json: $(R)/imitation-v2-all/model.json
-	$(LCD1) --agent reinforce $(V2) --timesteps $(RL_STEPS) --episodes-per-update 2 --checkpoint-freq 0 \
+	$(LCD1) --agent reinforce $(V2) --timesteps $(RL_STEPS) --episodes-per-update 2 --checkpoint-freq 20 --resume \
 		--init-from $(R)/imitation-v2-all --out $(R)/reinforce-v2
 $(R)/dvrl-v2/model.json: $(R)/imitation-v2-dvrl-start/model.json
-	$(LCD1) --agent dvrl $(V2) --timesteps $(RL_STEPS) --checkpoint-freq 0 \
+	$(LCD1) --agent dvrl $(V2) --timesteps $(RL_STEPS) --checkpoint-freq 20 --resume \
 		--init-from $(R)/imitation-v2-dvrl-start --out $(R)/dvrl-v2
 $(R)/ppo-v2/model.json: | $(STAMP) gen1-dev
 	$(LCD1) --agent maskable-ppo-set $(V2) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \

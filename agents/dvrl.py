@@ -54,8 +54,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.common import flags
-from agents.common.args import TrainResult, make_logger
+from agents.common import flags, training
+from agents.common.args import TrainResult
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
 from agents.common.training import Progress, ScorerArgs, log_charts, periodic, train_scorer
@@ -162,10 +162,12 @@ def update(optimizer: torch.optim.Optimizer, losses: list[torch.Tensor], logger:
 def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
     """DVRL for ``args.timesteps`` drives (whole episodes); the loop's counters."""
     optimizer = torch.optim.Adam(agent.scorer.parameters(), lr=args.learning_rate)
-    logger, delta = make_logger(args), Delta(args.delta_momentum)
-    run = Progress(next_eval=args.eval_freq, next_ckpt=args.checkpoint_freq)
+    delta = Delta(args.delta_momentum)
+    run, saved, logger = training.start_loop(args, agent, optimizer, env)
+    if saved is not None:
+        delta.mean = saved["mean"]
     losses: list[torch.Tensor] = []
-    bar = tqdm(total=args.timesteps, desc=args.agent, disable=not args.progress_bar)
+    bar = tqdm(total=args.timesteps, initial=run.steps, desc=args.agent, disable=not args.progress_bar)
     try:
         while run.steps < args.timesteps:
             obs, _ = env.reset(seed=args.seed if not run.returns else None)
@@ -192,6 +194,8 @@ def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
             logger.record("time/timesteps", run.steps)
             logger.dump(run.steps)
             periodic(agent, evaluator, args, args.checkpoint_freq, logger, run)
+            if not losses:  # no drive waits for its update: a boundary to resume from
+                training.at_boundary(args, run, agent, optimizer, {"mean": delta.mean}, env)
     finally:
         bar.close()
         logger.close()

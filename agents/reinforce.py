@@ -33,8 +33,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.common import flags
-from agents.common.args import TrainResult, make_logger
+from agents.common import flags, training
+from agents.common.args import TrainResult
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
 from agents.common.training import Progress, ScorerArgs, log_charts, periodic, train_scorer
@@ -167,11 +167,13 @@ def group_losses(group: list[Rollout], args: Args, baseline: Baseline) -> list[t
 def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
     """REINFORCE for ``args.timesteps`` steps; the loop's counters (the training episodes' returns among them)."""
     optimizer = torch.optim.Adam(agent.scorer.parameters(), lr=args.learning_rate)
-    logger, baseline = make_logger(args), Baseline(args.baseline_momentum)
-    run = Progress(next_eval=args.eval_freq, next_ckpt=args.checkpoint_freq)
+    baseline = Baseline(args.baseline_momentum)
+    run, saved, logger = training.start_loop(args, agent, optimizer, env)
+    if saved is not None:
+        baseline.mean, baseline.spread = saved["mean"], saved["spread"]
     losses: list[torch.Tensor] = []
     group: list[Rollout] = []  # rollouts of one drawn episode (samples_per_seed of them)
-    bar = tqdm(total=args.timesteps, desc=args.agent, disable=not args.progress_bar)
+    bar = tqdm(total=args.timesteps, initial=run.steps, desc=args.agent, disable=not args.progress_bar)
     try:
         while run.steps < args.timesteps:
             if group:  # a replay of the drawn episode
@@ -200,6 +202,10 @@ def learn(agent: ScorerAgent, env: Any, evaluator: Any, args: Args) -> Progress:
                 logger.dump(run.steps)
                 losses = []
             periodic(agent, evaluator, args, args.checkpoint_freq, logger, run)
+            if not losses:  # an update just ran (the group is empty here): a boundary to resume from
+                training.at_boundary(
+                    args, run, agent, optimizer, {"mean": baseline.mean, "spread": baseline.spread}, env
+                )
     finally:
         bar.close()
         logger.close()

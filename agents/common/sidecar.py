@@ -82,6 +82,13 @@ def start_clock() -> None:
     _COMMIT[:] = [code_commit()]
 
 
+def credit_clock(wall: float, cpu: float) -> None:
+    """Count ``wall`` and ``cpu`` seconds of earlier parts of this run (a resumed one) as spent before the start."""
+    if _CLOCK:
+        _CLOCK[0] -= wall
+        _CLOCK[1] -= cpu
+
+
 def _elapsed() -> dict[str, float]:
     if not _CLOCK:
         return {}

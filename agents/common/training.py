@@ -14,6 +14,7 @@ model kept under ``OUT/eval``) and checkpoint every ``checkpoint_freq``.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,8 +23,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.common import init_from
-from agents.common.args import CHART_KEYS, CommonArgs, TrainResult
+from agents.common import init_from, resume
+from agents.common.args import CHART_KEYS, CommonArgs, TrainResult, make_logger
 from agents.common.envs import eval_env, gen1_digests, train_env
 from agents.common.networks import CandidateScorer
 from agents.common.scorer import ScorerAgent
@@ -34,6 +35,10 @@ from agents.common.sidecar import TOY_ID, start_clock, write_sidecar
 class ScorerArgs(CommonArgs):
     """What the scorer trainers (REINFORCE, DVRL) take beyond every trainer's arguments."""
 
+    resume: bool = False
+    """continue from OUT/checkpoints/state.pt (saved every --checkpoint-freq steps) to the bytes of a run that
+    never stopped, or start afresh where there is none; the same arguments, save a larger --timesteps
+    (agents.common.resume)"""
     init_from: str | None = None
     """start from a saved scorer's weights instead of the seeded initialisation: its folder or model.pt, or a set
     of leave-one-kind-out folds (the fold trained on exactly the kinds of --workspace); its network must match
@@ -46,6 +51,7 @@ class Progress:
 
     next_eval: int
     next_ckpt: int
+    next_state: int = 0  # the loop state's next save (agents.common.resume), at an episode boundary
     steps: int = 0
     best: float = -np.inf
     returns: list[float] = field(default_factory=list)
@@ -90,6 +96,35 @@ def periodic(
         (out / "checkpoints").mkdir(exist_ok=True)
         agent.save(out / "checkpoints" / f"model_{run.steps}_steps.pt")
         run.next_ckpt += checkpoint_freq
+
+
+def start_loop(
+    args: Any, agent: ScorerAgent, optimizer: torch.optim.Optimizer, env: Any
+) -> tuple[Progress, dict[str, Any] | None, Any]:
+    """The loop's counters, the baseline's saved fields (None for a fresh start) and its logger: a fresh
+    :class:`Progress`, or the one ``--resume`` restores with everything else (:mod:`agents.common.resume`)."""
+    run = Progress(next_eval=args.eval_freq, next_ckpt=args.checkpoint_freq, next_state=args.checkpoint_freq)
+    state, baseline = resume.load_state(args), None
+    if state is not None:
+        baseline = resume.restore(state, run, agent, optimizer, env)
+        resume.keep_progress_csv(args.out, args.agent, run.steps)
+        print(f"{args.agent}: resuming at step {run.steps} of {args.timesteps} ({resume.state_path(args.out)})",
+              file=sys.stderr)  # fmt: skip
+    return run, baseline, make_logger(args)
+
+
+def at_boundary(
+    args: Any,
+    run: Progress,
+    agent: ScorerAgent,
+    optimizer: torch.optim.Optimizer,
+    baseline: dict[str, Any],
+    env: Any,
+) -> None:
+    """At an episode boundary with no loss pending: save the loop state when one is due (``checkpoint_freq``)."""
+    if args.checkpoint_freq > 0 and run.steps >= run.next_state:
+        run.next_state = (run.steps // args.checkpoint_freq + 1) * args.checkpoint_freq
+        resume.save_state(args, run, agent, optimizer, baseline, env)
 
 
 def train_scorer(
