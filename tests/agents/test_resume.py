@@ -16,9 +16,9 @@ TRAINERS = {
 }
 
 
-def _train(agent: str, out: Path, steps: int, *extra: str) -> int:
+def _train(agent: str, out: Path, steps: int, *extra: str, freq: int = 8) -> int:
     main, own = TRAINERS[agent]
-    argv = ["--env", "toy", "--max-candidates", "16", "--checkpoint-freq", "8", "--eval-freq", "0",
+    argv = ["--env", "toy", "--max-candidates", "16", "--checkpoint-freq", str(freq), "--eval-freq", "0",
             "--no-progress-bar", "--timesteps", str(steps), "--out", str(out), *own, *extra]  # fmt: skip
     return main(argv)
 
@@ -35,6 +35,8 @@ def test_a_resumed_run_is_the_run_that_never_stopped(agent, tmp_path, capsys):
     assert (parts / "model.pt").read_bytes() == (whole / "model.pt").read_bytes()
     meta = json.loads((parts / "model.json").read_text())
     assert meta["episodes"] == json.loads((whole / "model.json").read_text())["episodes"] == 24
+    assert _train(agent, tmp_path / "unsaved", 48, freq=0) == 0  # saving states changes no bit of the model
+    assert (tmp_path / "unsaved" / "model.pt").read_bytes() == (whole / "model.pt").read_bytes()
     logs = parts / "tb" / f"{agent}_1"
     assert (logs / "progress.24.csv").is_file() and (logs / "progress.csv").is_file()
     assert len(list(logs.glob("events.out.tfevents.*"))) == 2  # agents.curves merges them
