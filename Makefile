@@ -19,10 +19,10 @@ $(STAMP): pyproject.toml
 # The main job: the lifelong benchmark (LCD-v2, quick preset, 5 drives) in the living room (LR-1, seed 2, a
 # development seed no shipped model trained on): the paper's policy, the benchmark's two ground-truth controls
 # (oracle-touch, anti-oracle) and the best learned agent on the development check (its living-room fold never
-# saw a living room). One room and seed decide nothing; the evaluation is in docs/agents.md.
+# saw a living room). One room and seed decide nothing; the evaluation's plan: results/agents-v2/commands.sh.
 DEMO_AGENTS ?= paper,oracle-touch,anti-oracle,agents/models/imitation-v2
 demo: $(STAMP)
-	@echo "demo: the living room's generation 1 (about 9 min on 2 cores the first time, then cached in runs/cache), then 4 five-drive episodes, 2 at a time"
+	@echo "demo: the living room's generation 1 (6-9 min on 2 cores the first time, then cached in runs/cache), then 4 five-drive episodes, 2 at a time"
 	$(VENV)/bin/lcd compare --protocol v2 --preset quick --datasets LR-1 --seeds 2 --agents $(DEMO_AGENTS) \
 		--backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/demo
 	@echo "The benchmark's evaluation (24 clusters, about 7 core-hours here): results/agents-v2/commands.sh"

@@ -19,7 +19,8 @@ def entries(cache: str) -> set[str]:
 
 def test_the_readme_example_and_lcd_run_find_the_demos_generation_1(gen1_cache, tmp_path, capsys):
     before = entries(gen1_cache)
-    # the demo at the tiny preset: `make demo`'s flags (one episode thread)
+    # a comparison as `make demo` runs one, at the tiny preset (its one episode thread; the demo's own protocol,
+    # seed and agents aside)
     assert main(["compare", "--preset", "tiny", "--datasets", "LR-1", "--seeds", "0", "--agents", "paper",
                  "--episode-threads", "1", "--cache", gen1_cache, "--out", str(tmp_path / "demo"), "--quiet"]) == 0  # fmt: skip
     after_demo = entries(gen1_cache)
