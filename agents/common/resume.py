@@ -114,7 +114,13 @@ def restore(
 
 
 def keep_progress_csv(out: str | Path, agent: str, steps: int) -> None:
-    """Before a resumed run's logger truncates ``progress.csv``: keep its rows as ``progress.<steps>.csv``."""
+    """Before a resumed run's logger truncates ``progress.csv``: keep its rows as ``progress.<steps>.csv``
+    (``progress.<steps>.<k>.csv`` where a resumption at that step kept one before)."""
     csv = Path(out) / "tb" / f"{agent}_1" / "progress.csv"
-    if csv.is_file():
-        csv.replace(csv.with_name(f"progress.{steps}.csv"))
+    if not csv.is_file():
+        return
+    kept, k = csv.with_name(f"progress.{steps}.csv"), 0
+    while kept.exists():  # resumed at this step before: keep both parts
+        k += 1
+        kept = csv.with_name(f"progress.{steps}.{k}.csv")
+    csv.replace(kept)

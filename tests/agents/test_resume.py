@@ -28,7 +28,7 @@ def test_a_resumed_run_is_the_run_that_never_stopped(agent, tmp_path, capsys):
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     assert _train(agent, whole, 48) == 0
     assert _train(agent, parts, 24) == 0  # stops at a saved state (step 24)
-    first = (parts / "model.pt").read_bytes()
+    first, at_24 = (parts / "model.pt").read_bytes(), (parts / "checkpoints" / "state.pt").read_bytes()
     assert first != (whole / "model.pt").read_bytes()  # half the training is another model
     assert _train(agent, parts, 48, "--resume") == 0
     assert f"{agent}: resuming at step 24 of 48" in capsys.readouterr().err
@@ -40,6 +40,12 @@ def test_a_resumed_run_is_the_run_that_never_stopped(agent, tmp_path, capsys):
     logs = parts / "tb" / f"{agent}_1"
     assert (logs / "progress.24.csv").is_file() and (logs / "progress.csv").is_file()
     assert len(list(logs.glob("events.out.tfevents.*"))) == 2  # agents.curves merges them
+    first_rows, second_rows = (logs / "progress.24.csv").read_text(), (logs / "progress.csv").read_text()
+    (parts / "checkpoints" / "state.pt").write_bytes(at_24)  # as if killed again after the state at step 24
+    assert _train(agent, parts, 48, "--resume") == 0
+    assert (logs / "progress.24.csv").read_text() == first_rows  # both earlier parts' rows kept
+    assert (logs / "progress.24.1.csv").read_text() == second_rows
+    assert (parts / "model.pt").read_bytes() == (whole / "model.pt").read_bytes()
 
 
 def test_resume_without_a_state_starts_afresh_and_other_arguments_are_refused(tmp_path, capsys):
