@@ -78,7 +78,7 @@ def load_state(args: Any) -> dict[str, Any] | None:
               file=sys.stderr)  # fmt: skip
         return None
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)  # our own file, with numpy's state
+        state = torch.load(path, map_location="cpu", weights_only=True)  # tensors and plain values only
     except Exception as exc:  # noqa: BLE001 (a damaged file, whatever torch raises)
         raise ValueError(f"{path}: not a readable loop state ({type(exc).__name__}: {exc})") from None
     if not isinstance(state, dict) or "args" not in state or "run" not in state:
@@ -89,6 +89,10 @@ def load_state(args: Any) -> dict[str, Any] | None:
         diff = "; ".join(f"{k}: {have.get(k)!r} here, {want.get(k)!r} there" for k in keys)
         raise ValueError(
             f"{path} was saved by a run with other arguments ({diff}); resume with the same ones"
+        )
+    if state["run"]["steps"] > args.timesteps:
+        raise ValueError(
+            f"{path} is at step {state['run']['steps']}, past --timesteps {args.timesteps}: resume with at least that many"
         )
     return state
 

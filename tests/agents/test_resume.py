@@ -57,6 +57,8 @@ def test_resume_without_a_state_starts_afresh_and_other_arguments_are_refused(tm
     assert _train("reinforce", fresh, 32, "--resume", "--seed", "3") == 1
     err = capsys.readouterr().err
     assert "state.pt was saved by a run with other arguments (seed: 3 here, 0 there)" in err
+    assert _train("reinforce", fresh, 8, "--resume") == 1
+    assert "state.pt is at step 16, past --timesteps 8" in capsys.readouterr().err
     (fresh / "checkpoints" / "state.pt").write_bytes(b"not a torch file")
     assert _train("reinforce", fresh, 32, "--resume") == 1
     assert "state.pt: not a readable loop state" in capsys.readouterr().err
