@@ -3,17 +3,25 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# Torch's AVX2 kernels on every x86-64 machine (lcd/machine.py): with them an AVX-512 CPU trains the generation 1
+# of an AVX2 CPU bit for bit (measured on two AMD EPYCs; the episodes after it still differ by machine). Set any
+# of them in the environment to choose otherwise.
+ifeq ($(shell uname -m),x86_64)
+export ATEN_CPU_CAPABILITY ?= avx2
+export MKL_ENABLE_INSTRUCTIONS ?= AVX2
+export ONEDNN_MAX_CPU_ISA ?= AVX2
+endif
 
 .PHONY: demo test test-slow bench lint clean learned-agents learned-agents-v0 gen1-dev gen1-dev-a gen1-dev-b
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	@echo "[1/3] install: creating $(VENV) (once per clone)"
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	# torch first, pinned to the CPU build on this machine's disk (plain `torch` pulls CUDA).
 	@echo "[2/3] install: torch 2.13.0 (CPU build)"
 	$(PY) -m pip install --quiet torch==2.13.0
 	@echo "[3/3] install: lcd with its extras (dev, rl, ray)"
-	$(PY) -m pip install --quiet -e '.[dev,rl,ray]'
+	$(PY) -m pip install --quiet -e '.[dev,rl,ray]' -c constraints.txt
 	touch $(STAMP)
 
 # The main job: the lifelong benchmark (LCD-v2, quick preset, 5 drives) in the living room (LR-1, seed 2, a

@@ -14,6 +14,7 @@ from agents.evaluation.stats import cluster_of
 __all__ = [
     "admission_precision",
     "check_one_generation1",
+    "check_one_machine",
     "check_one_setting",
     "read_protocol_records",
     "record_score",
@@ -38,6 +39,7 @@ def read_protocol_records(folder: Path) -> list[dict[str, Any]]:
             raise ValueError(f"{path}: not a protocol record (no {', '.join(missing)})")
         records.append(rec)
     check_one_generation1(records, paths)
+    check_one_machine(records, paths)
     check_one_setting(records, paths)
     return records
 
@@ -70,6 +72,29 @@ def check_one_generation1(records: list[dict[str, Any]], paths: list[Path]) -> N
                     "cluster's episodes must share theirs (one CPU kind, one code version): rerun the "
                     "cluster's episodes together"
                 )
+
+
+def check_one_machine(records: list[dict[str, Any]], paths: list[Path]) -> None:
+    """Every record of one cluster names the same machine (``machine``, :func:`lcd.machine.machine`: CPU,
+    torch's kernels, numeric libraries), or none does (records older than the field), else ValueError naming
+    the two files and what differs.
+
+    Generation 1 can be the same on two machines while the episodes after it are not (measured: the same
+    weights, test AP 0.2923 against 0.2877 after them), so the generation-1 check alone cannot keep a
+    cluster on one machine.
+    """
+    first: dict[tuple[str, int], tuple[dict[str, Any], Path]] = {}
+    for rec, path in zip(records, paths, strict=True):
+        key = cluster_of(str(rec["dataset"]), int(rec["seed"]))
+        seen, seen_path = first.setdefault(key, (rec, path))
+        a, b = seen.get("machine"), rec.get("machine")
+        if a != b:
+            parts = sorted(k for k in {*(a or {}), *(b or {})} if (a or {}).get(k) != (b or {}).get(k))
+            raise ValueError(
+                f"room {key[0]} seed {key[1]}: {seen_path.name} and {path.name} ran on different machines "
+                f"(they differ in {', '.join(parts) if a and b else 'machine: one record names none'}); a "
+                "cluster's episodes must run on one machine: rerun the cluster's episodes together"
+            )
 
 
 SETTINGS_PAIRED = ("drives", "preset", "lifelong")

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from lcd.atomic import write_text_atomic
+from lcd.machine import machine
 
 SIDECAR_FORMAT = "lcd.agent/1"
 TOY_ID = "toy"  # agents.common.toy.ToyAdmissionEnv, not a registered id
@@ -99,14 +100,16 @@ def _elapsed() -> dict[str, float]:
 
 def write_sidecar(out: Path, record: dict[str, Any]) -> Path:
     """Write ``out/model.json``: ``record`` (:meth:`agents.common.args.CommonArgs.record`) plus format, the wall
-    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, the commit the
+    and CPU seconds since :func:`start_clock` (the process's CPU time, every thread), versions, the machine
+    (:func:`lcd.machine.machine`: CPU, torch's kernels, numeric libraries; the weights' bits depend on it), the commit the
     run started from (``commit``; ``commit_at_save`` beside it when HEAD moved while it trained), time.
 
     Atomically (:func:`lcd.atomic.write_text_atomic`): a failed write leaves the sidecar that was there, or none,
     never a torn one, which the Makefile's learned-agents rules would take for a trained model."""
     now = code_commit()
     started = _COMMIT[0] if _COMMIT else now
-    meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(), "commit": started,
+    meta = {"format": SIDECAR_FORMAT, **record, **_elapsed(), "versions": versions(),
+            "machine": machine(), "commit": started,
             **({"commit_at_save": now} if now != started else {}),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     path = out / "model.json"

@@ -60,7 +60,8 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
 
     The episode's env settings (the comparison's with the agent's own merged
     in, :func:`agents.baselines.episode_env_kwargs`; the cache folder aside:
-    caches are keyed by content), the torch threads per episode, and for a learned agent the SHA-256 of the
+    caches are keyed by content), the torch threads per episode, the machine
+    (:func:`lcd.machine.machine`: another CPU or library release gives other bits), and for a learned agent the SHA-256 of the
     model file and sidecar that episode's seed uses. A record read back on
     resume must match it, so a retrained model or other settings never reuse
     stale episodes.
@@ -68,11 +69,13 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
     from agents.baselines import episode_env_kwargs
     from agents.common.sidecar import model_for_seed, read_sidecar
     from lcd.kb.blobs import sha256_file
+    from lcd.machine import machine
 
     env_kwargs = episode_env_kwargs(spec.agent, env_kwargs)
     prov: dict[str, Any] = {
         "env": {k: v for k, v in sorted(env_kwargs.items()) if k != "cache_dir"},
         "threads": threads,
+        "machine": machine(),
     }
     if Path(spec.agent).exists():
         _, model_file = read_sidecar(model_for_seed(spec.agent, spec.seed, workspace=spec.workspace))

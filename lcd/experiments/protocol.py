@@ -54,6 +54,7 @@ from lcd.lifelong import (
     touch_oracle_policy,
 )
 from lcd.lifelong.config import PROTOCOL_OVERRIDES
+from lcd.machine import machine
 
 POLICIES = (
     "paper",
@@ -170,6 +171,7 @@ def episode_record(ep: Episode, out: Path, cache: str | None, commit: str = "unk
         "seconds": round(time.time() - start, 1),
         "commit": commit,
         "command": _command(),
+        "machine": machine(),
     }
     return record
 

@@ -11,6 +11,8 @@
 set -euo pipefail
 OUT=${1:-runs/agents_eval_v2}
 export LCD_GEN1_THREADS=1
+# the AVX2 kernels, as results/benchmark/eval-v2/commands.sh (its records' CPU kind, on any x86 machine with AVX2)
+export ATEN_CPU_CAPABILITY=avx2 MKL_ENABLE_INSTRUCTIONS=AVX2 ONEDNN_MAX_CPU_ISA=AVX2
 M=agents/models
 AGENTS=paper,$M/imitation-v2,$M/reinforce-v2,$M/dvrl-v2,$M/ppo-v2
 for seed in 921 922 923 924 925 926; do

@@ -240,6 +240,33 @@ def test_a_cluster_on_two_generation_1_detectors_is_refused(tmp_path):
     assert len(read_protocol_records(tmp_path / "d")) == 2  # one room's two datasets share generation 1
 
 
+def test_a_cluster_on_two_machines_is_refused_though_its_generation_1_is_one(tmp_path):
+    """Generation 1 can match across machines while the episodes after it do not: a cluster whose records name
+    two machines, or a machine beside none (records older than the field), is refused; other clusters may each
+    have run on a machine of their own."""
+    a = {
+        "cpu": "AuthenticAMD family 25 model 1",
+        "kernels": "AVX2",
+        "libraries": {"opencv-python-headless": "5.1"},
+    }
+    b = {**a, "cpu": "AuthenticAMD family 26 model 2"}
+    _write(tmp_path / "a", [{**_record("LR-1", 1, "paper", 0.3), "machine": a},
+                            {**_record("LR-2", 1, "anti-oracle", 0.2), "machine": b}])  # fmt: skip
+    with pytest.raises(ValueError, match=r"room LR seed 1: 0000.json and 0001.json ran on different machines "
+                                         r"\(they differ in cpu\)"):  # fmt: skip
+        read_protocol_records(tmp_path / "a")
+    _write(
+        tmp_path / "b", [_record("LR-1", 1, "paper", 0.3), {**_record("LR-2", 1, "paper", 0.2), "machine": b}]
+    )
+    with pytest.raises(ValueError, match=r"0000.json and 0001.json ran on different machines \(they differ in "
+                                         r"machine: one record names none\)"):  # fmt: skip
+        read_protocol_records(tmp_path / "b")
+    _write(tmp_path / "c", [_record("LR-1", 1, "paper", 0.3), _record("LR-2", 1, "paper", 0.2),
+                            {**_record("CS-1", 1, "paper", 0.3), "machine": a},
+                            {**_record("CR-1", 1, "paper", 0.3), "machine": b}])  # fmt: skip
+    assert len(read_protocol_records(tmp_path / "c")) == 4
+
+
 def test_a_clusters_digest_check_sees_every_record_of_it(tmp_path):
     """One cluster whatever the record spells: a workspace field or not, the seed as a string or an int;
     a record without a digest beside ones with it is refused, not skipped."""

@@ -12,6 +12,10 @@
 set -euo pipefail
 OUT=${1:-runs/benchmark_eval_v2}
 export LCD_GEN1_THREADS=1  # generation 1 at one torch thread (part of its cache key)
+# AVX2 kernels on every x86 machine (ATen, MKL, oneDNN): the records' CPU kind. On an AVX-512 machine these
+# reproduce the AVX2 machine's bits (LR-1 seed 921's generation 1: state digest f51ea49a... on both; without
+# them 8599ce8a...); docs/reproducibility.md. A machine without AVX2 cannot continue this plan.
+export ATEN_CPU_CAPABILITY=avx2 MKL_ENABLE_INSTRUCTIONS=AVX2 ONEDNN_MAX_CPU_ISA=AVX2
 P="python -m lcd.experiments.protocol $OUT --drives 5 --jobs 1"
 V2='v2=protocol=v2'
 CLUSTERS=(CS:921 LR:921 CR:921 COR:921 CS:922 LR:922 CR:922 COR:922 CS:923 LR:923 CR:923 COR:923

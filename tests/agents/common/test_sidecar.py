@@ -70,3 +70,13 @@ def test_the_sidecar_names_the_commit_the_run_started_from(tmp_path, monkeypatch
     sidecar.start_clock()
     still = json.loads(write_sidecar(tmp_path, RECORD).read_text())
     assert still["commit"] == "b" * 40 and "commit_at_save" not in still
+
+
+def test_sidecars_and_compare_provenance_name_the_machine(tmp_path):
+    from agents.evaluation.compare import EpisodeSpec, provenance
+    from lcd.machine import cpu_kernels, machine
+
+    meta = json.loads(write_sidecar(tmp_path, {"agent": "reinforce"}).read_text())
+    assert meta["machine"] == machine() and meta["machine"]["kernels"] == cpu_kernels()
+    prov = provenance(EpisodeSpec("paper", "LR-1", 0), {"id": "LCD-v0", "rounds": 1}, 1)
+    assert prov["machine"] == machine() and prov["threads"] == 1
