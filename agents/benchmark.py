@@ -297,8 +297,24 @@ def evaluate(records: Sequence[dict[str, Any]], variant: str = "v1", seed: int =
     summary["validation_agreement"] = validation_agreement(idx, variant, PRIMARY_SCORE)
     summary["paper_by_group"] = paper_by_group(idx, variant)
     summary["gen1_sha256"] = sorted({r["gen1_sha256"] for r in records if r.get("gen1_sha256")})
+    summary["machines"] = machines(records)
     summary["checks"] = checks(summary)
     return summary
+
+
+def machines(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The machines the records ran on (``machine``; ``None`` for records older than the field), each with the
+    clusters ("LR seed 921") it ran, in order of first appearance."""
+    out: dict[str, dict[str, Any]] = {}
+    for r in records:
+        m = r.get("machine")
+        key = json.dumps(m, sort_keys=True)
+        entry = out.setdefault(key, {"machine": m, "clusters": []})
+        code, seed = cluster_of(str(r["dataset"]), int(r["seed"]))
+        name = f"{code} seed {seed}"
+        if name not in entry["clusters"]:
+            entry["clusters"].append(name)
+    return list(out.values())
 
 
 _NAMES = {"average_precision": "test pixel AP", "f_score": "test F at 0.5"}

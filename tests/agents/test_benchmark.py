@@ -343,3 +343,14 @@ def test_the_paper_against_generation_1_per_object_group(rng):
         assert row["below_gen1"] == sum(g < 0 for g in gains) and row["admission_precision"] == pytest.approx(
             50.0
         )
+
+
+def test_the_summary_names_each_machine_with_the_clusters_it_ran():
+    from agents.benchmark import machines
+
+    a = {"cpu": "AuthenticAMD family 26 model 2", "kernels": "AVX2"}
+    recs = [_record("LR-1", 1, "paper", 0.3), _record("LR-2", 1, "paper", 0.3),
+            {**_record("CS-1", 2, "paper", 0.3), "machine": a}, {**_record("CS-2", 2, "paper", 0.3), "machine": a},
+            {**_record("CR-1", 2, "paper", 0.3), "machine": a}]  # fmt: skip
+    assert machines(recs) == [{"machine": None, "clusters": ["LR seed 1"]},
+                              {"machine": a, "clusters": ["CS seed 2", "CR seed 2"]}]  # fmt: skip
