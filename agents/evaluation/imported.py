@@ -100,7 +100,8 @@ def protocol_episode(record: Mapping[str, Any], agent: str, env_id: str, source:
                 "policy": record.get("policy"), "commit": record.get("commit"), "command": record.get("command")}  # fmt: skip
     return {"agent": agent, "seed": int(record["seed"]), "dataset": record["dataset"], "initial": initial,
             "steps": steps, "return": steps[-1]["f_score"] - initial["f_score"], "test": test,
-            "provenance": {"env": env, "imported": imported}}  # fmt: skip
+            "provenance": {"env": env, "imported": imported,
+                           **({"machine": record["machine"]} if record.get("machine") else {})}}  # fmt: skip
 
 
 def parse_agent(spec: str) -> tuple[str, str, str]:

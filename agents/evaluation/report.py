@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.evaluation.compare import summarise, write_outputs
+from agents.evaluation.stats import cluster_of
 
 __all__ = ["main", "read_records", "report"]
 
@@ -65,6 +66,29 @@ def _check_generation1(
             f"{path} and {first[1]} ran on different generation-1 detectors of {room[0]}, seed {room[1]} "
             f"({digest[:12]} against {first[0][:12]}): the episodes of one room and seed must share it "
             "(were they run on another CPU kind or at other torch threads?)"
+        )
+
+
+def _check_machine(
+    rec: dict[str, Any], path: Path, machines: dict[tuple[str, int], tuple[Any, Path]]
+) -> None:
+    """Every episode of one room and seed ran on one machine (``provenance["machine"]``, None for a record
+    older than the field): generation 1 can agree across machines while the episodes after it do not."""
+    machine = (rec.get("provenance") or {}).get("machine")
+    room = cluster_of(str(rec["dataset"]), int(rec["seed"]))
+    first = machines.setdefault(room, (machine, path))
+    if first[0] != machine:
+        what = (
+            "one names no machine"
+            if first[0] is None or machine is None
+            else (
+                "they differ in "
+                + ", ".join(sorted(k for k in {*first[0], *machine} if first[0].get(k) != machine.get(k)))
+            )
+        )
+        raise ValueError(
+            f"{path} and {first[1]} ran on different machines ({what}): the episodes of room {room[0]}, seed "
+            f"{room[1]} are paired on one machine; run them together (imported controls included)"
         )
 
 
@@ -118,7 +142,8 @@ def read_records(
 
     ``agents`` keeps only those agents, in that order (a name without records is an error); one
     (agent, dataset, seed) in two folders is an error naming both files, and so are two episodes of one
-    room and seed (a cluster) that name different generation-1 detectors (``initial.gen1_sha256``), and
+    room and seed (a cluster) that name different generation-1 detectors (``initial.gen1_sha256``) or
+    different machines (``provenance.machine``), and
     two records whose provenance names different env settings (the noise floor's own retraining seed aside).
     """
     folders = [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
@@ -127,6 +152,7 @@ def read_records(
     seen: dict[tuple[str, str, int], Path] = {}
     gen1: dict[tuple[str, int], tuple[str, Path]] = {}
     env: list[tuple[dict[str, Any], Path]] = []
+    machines: dict[tuple[str, int], tuple[Any, Path]] = {}
     records = []
     for folder in folders:
         for path, rec in _folder_records(folder):
@@ -137,6 +163,7 @@ def read_records(
                 )
             seen[key] = path
             _check_generation1(rec, path, gen1)
+            _check_machine(rec, path, machines)
             _check_env(rec, path, env)
             records.append(rec)
     root = folders[0] / "episodes" if len(folders) == 1 else ", ".join(str(f / "episodes") for f in folders)

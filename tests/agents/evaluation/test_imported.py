@@ -108,6 +108,25 @@ def test_imports_write_records_that_the_report_reads_beside_a_comparison(protoco
         read_records([tmp_path / "b", tmp_path / "a"])
 
 
+def test_an_import_names_its_records_machine_and_a_cluster_on_two_machines_is_refused(protocol_dir, tmp_path):
+    from lcd.machine import machine
+
+    import_records(protocol_dir, tmp_path / "a", [("oracle-touch", "v2", "oracle-touch")], "LCD-Tiny-v2")
+    import_records(protocol_dir, tmp_path / "b", [("paper", "v2", "paper")], "LCD-Tiny-v2")
+    path = tmp_path / "a" / "episodes" / "oracle-touch" / "LR-1" / "seed0.json"
+    rec = json.loads(path.read_text())
+    assert rec["provenance"]["machine"] == machine()  # the protocol record's
+    assert len(read_records([tmp_path / "b", tmp_path / "a"])) == 2
+    rec["provenance"]["machine"] = {**machine(), "cpu": "GenuineIntel family 6 model 143"}
+    path.write_text(json.dumps(rec))
+    with pytest.raises(ValueError, match=r"ran on different machines \(they differ in cpu\).*room LR, seed 0"):
+        read_records([tmp_path / "b", tmp_path / "a"])
+    del rec["provenance"]["machine"]  # a record older than the field beside one that names its machine
+    path.write_text(json.dumps(rec))
+    with pytest.raises(ValueError, match=r"ran on different machines \(one names no machine\)"):
+        read_records([tmp_path / "b", tmp_path / "a"])
+
+
 def test_bad_imports_name_what_is_wrong(protocol_dir, tmp_path, capsys):
     record = json.loads((protocol_dir / "records" / "LR-1_seed0_v2_paper.json").read_text())
     with pytest.raises(ValueError, match="preset 'tiny', LCD-v2's is 'quick'"):
