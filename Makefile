@@ -44,8 +44,8 @@ demo: $(STAMP)
 #   dvrl-v2        DVRL's value estimator, started from imitation fitted in its shape on all 8 rooms;
 #   ppo-v2         MaskablePPO with the set policy, from scratch.
 # RL_STEPS drives each (one retraining per drive). Models land in agents/models/. REINFORCE and DVRL save their
-# loop state every 20 drives and resume from it (--resume: an interrupted make goes on where it stopped, to the
-# same bytes); MaskablePPO (stable-baselines3) starts again.
+# loop state every 20 drives, MaskablePPO at every rollout (40 drives), and each resumes from it (--resume: an
+# interrupted make goes on where it stopped, to the same weights; saving them changes no bit of the model).
 RL_STEPS ?= 160
 LCD1 := LCD_GEN1_THREADS=1 $(VENV)/bin/lcd --threads 1 train
 V2 := --protocol v2 --preset quick --workspace random --train-seeds 0,1 --eval-freq 0 \
@@ -77,7 +77,7 @@ $(R)/dvrl-v2/model.json: $(R)/imitation-v2-dvrl-start/model.json
 	$(LCD1) --agent dvrl $(V2) --timesteps $(RL_STEPS) --checkpoint-freq 20 --resume \
 		--init-from $(R)/imitation-v2-dvrl-start --out $(R)/dvrl-v2
 $(R)/ppo-v2/model.json: | $(STAMP) gen1-dev
-	$(LCD1) --agent maskable-ppo-set $(V2) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 0 \
+	$(LCD1) --agent maskable-ppo-set $(V2) --timesteps $(RL_STEPS) --n-steps 40 --batch-size 20 --checkpoint-freq 40 --resume \
 		--out $(R)/ppo-v2
 # the shipped copies in agents/models/, the run folders (sidecar, weights, TensorBoard logs) in $(T), its curves
 T := results/agents-v2/training

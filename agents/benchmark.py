@@ -302,7 +302,7 @@ def evaluate(records: Sequence[dict[str, Any]], variant: str = "v1", seed: int =
     return summary
 
 
-def machines(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def machines(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The machines the records ran on (``machine``; ``None`` for records older than the field), each with the
     clusters ("LR seed 921") it ran, in order of first appearance."""
     out: dict[str, dict[str, Any]] = {}

@@ -28,10 +28,11 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.monitor import Monitor
 from torch import nn
 
-from agents.common import flags
+from agents.common import flags, sb3_resume
 from agents.common.args import CHART_KEYS, CommonArgs, TrainResult
 from agents.common.envs import eval_env, gen1_digests, train_env
 from agents.common.policies import SetPolicy
+from agents.common.resume import keep_progress_csv
 from agents.common.sidecar import LEARNED, TOY_ID, start_clock, write_sidecar
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
@@ -63,7 +64,11 @@ class Args(CommonArgs):
     activation: str = ""
     """hidden activation, relu or tanh; '': relu for the set policies, tanh (SB3's default) for ppo-mlp"""
     checkpoint_freq: int = 512
-    """timesteps between checkpoints under OUT/checkpoints (0: none)"""
+    """timesteps between checkpoints under OUT/checkpoints (0: none); the loop itself is saved there too, at the
+    next rollout that ends an episode, and at the end (agents.common.sb3_resume)"""
+    resume: bool = False
+    """continue from OUT/checkpoints/resume.zip and resume.pt to the weights of a run that never stopped, or
+    start afresh where there are none; the same arguments, save a larger --timesteps"""
 
 
 class EpisodeCharts(BaseCallback):
@@ -116,7 +121,7 @@ def make_model(args: Args, env: Any) -> Any:
                 tensorboard_log=tb, seed=args.seed, device="cpu", verbose=args.verbose)  # fmt: skip
 
 
-def callbacks(args: Args) -> CallbackList:
+def callbacks(args: Args) -> list[BaseCallback]:
     """Episode charts, evaluation on the held-out seeds (best model kept), checkpoints."""
     out = Path(args.out)
     env_id, env_kwargs = args.env_spec()
@@ -131,7 +136,7 @@ def callbacks(args: Args) -> CallbackList:
                              log_path=str(out / "eval"), deterministic=True, verbose=args.verbose))  # fmt: skip
     if args.checkpoint_freq > 0:
         cbs.append(CheckpointCallback(args.checkpoint_freq, str(out / "checkpoints"), name_prefix="model"))
-    return CallbackList(cbs)
+    return cbs
 
 
 def train(args: Args) -> TrainResult:
@@ -143,10 +148,22 @@ def train(args: Args) -> TrainResult:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     env_id, env_kwargs = args.env_spec()
-    env = Monitor(train_env(env_id, env_kwargs))
+    env = Monitor(sb3_resume.RecordDraw(train_env(env_id, env_kwargs)))
     try:
-        model = make_model(args, env)
-        model.learn(args.timesteps, callback=callbacks(args), tb_log_name=args.agent,
+        cbs = callbacks(args)
+        counted = [cb for cb in cbs if isinstance(cb, (EvalCallback, CheckpointCallback))]
+        resumed = sb3_resume.load(args, algorithm(LEARNED[args.agent][0])[0], env, counted)
+        model, next_save = resumed if resumed else (make_model(args, env), args.checkpoint_freq)
+        if resumed:
+            keep_progress_csv(args.out, args.agent, model.num_timesteps)
+            print(f"{args.agent}: resuming at step {model.num_timesteps} of {args.timesteps} "
+                  f"({sb3_resume.paths(args.out)[1]})", file=sys.stderr)  # fmt: skip
+        if args.checkpoint_freq > 0:
+            saver = sb3_resume.SaveLoop(args, args.checkpoint_freq, counted)
+            saver.next_save = next_save
+            cbs.append(saver)
+        model.learn(args.timesteps - model.num_timesteps, callback=CallbackList([sb3_resume.RestoreLogger(), *cbs]),
+                    tb_log_name=args.agent, reset_num_timesteps=not resumed,
                     progress_bar=args.progress_bar)  # fmt: skip
         model.save(out / "model.zip")
         gen1 = None if env_id == TOY_ID else gen1_digests(model.get_env())  # SB3's VecEnv around env

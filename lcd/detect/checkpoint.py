@@ -222,7 +222,11 @@ def load_checkpoint(
             raise ValueError(f"checkpoint {path!r} was saved with a different config ({detail})")
     extra = _json_field(payload, "extra_json", path)
     dev = device if isinstance(device, torch.device) else get_device(device or "auto")
-    model = CSCDNet(cfg)
+    # building the network draws initial weights from torch's global generator, which the loaded ones replace:
+    # forked, so that loading a checkpoint leaves the caller's stream where it was (a PPO agent's action draws
+    # then do not depend on whether a room's generation 1 came from the cache or was trained)
+    with torch.random.fork_rng(devices=[]):
+        model = CSCDNet(cfg)
     _check_state(payload["state"], model, path)
     model.load_state_dict(payload["state"])
     return model.to(dev).eval(), cfg, extra

@@ -43,7 +43,12 @@ def test_ppo_set_trains_on_lcd_tiny_and_runs_in_lcd_run(gen1_cache, tmp_path, ca
     assert all(len(d) == 64 for d in meta["gen1_sha256"].values())
     assert len(res.episode_returns) == 1  # 2 steps of a 2-drive episode
     assert (tmp_path / "eval" / "evaluations.npz").is_file()
-    assert [p.name for p in (tmp_path / "checkpoints").iterdir()] == ["model_2_steps.zip"]
+    # SB3's checkpoint, and the loop saved at the end for --resume (agents.common.sb3_resume)
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "model_2_steps.zip",
+        "resume.pt",
+        "resume.zip",
+    ]
     rc = main(["run", "--agent", str(tmp_path), "--preset", "tiny", "--workspace", "living_room",
                "--seed", str(EVAL_SEED), "--rounds", "1", "--cache", gen1_cache])  # fmt: skip
     captured = capsys.readouterr()

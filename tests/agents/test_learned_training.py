@@ -171,6 +171,8 @@ def test_lcd_train_cli_on_the_toy_and_its_recorded_command_parses(tmp_path, caps
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
         "model_32_steps.zip",
         "model_64_steps.zip",
+        "resume.pt",  # the loop, for --resume (agents.common.sb3_resume)
+        "resume.zip",
     ]
     meta = json.loads((out / "model.json").read_text())
     assert meta["eval_seeds"] == [5, 6] and meta["args"]["n_steps"] == 32

@@ -119,7 +119,9 @@ def test_an_import_names_its_records_machine_and_a_cluster_on_two_machines_is_re
     assert len(read_records([tmp_path / "b", tmp_path / "a"])) == 2
     rec["provenance"]["machine"] = {**machine(), "cpu": "GenuineIntel family 6 model 143"}
     path.write_text(json.dumps(rec))
-    with pytest.raises(ValueError, match=r"ran on different machines \(they differ in cpu\).*room LR, seed 0"):
+    with pytest.raises(
+        ValueError, match=r"ran on different machines \(they differ in cpu\).*room LR, seed 0"
+    ):
         read_records([tmp_path / "b", tmp_path / "a"])
     del rec["provenance"]["machine"]  # a record older than the field beside one that names its machine
     path.write_text(json.dumps(rec))

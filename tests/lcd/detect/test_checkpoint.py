@@ -26,6 +26,18 @@ def test_round_trip(tmp_path, trained_tiny: CSCDNet, tiny_cfg: DetectorConfig, t
     assert [p.name for p in tmp_path.iterdir()] == ["det.pt"]  # no temp file left
 
 
+def test_loading_leaves_torch_s_global_generator_where_it_was(tmp_path, trained_tiny, tiny_cfg):
+    """Building the network to load into draws initial weights; a load must not move the caller's stream, or a
+    consumer of it (a PPO agent's action draws) would depend on whether a detector was trained or loaded."""
+    path = tmp_path / "det.pt"
+    save_checkpoint(path, trained_tiny, tiny_cfg)
+    torch.manual_seed(7)
+    want = torch.rand(4)
+    torch.manual_seed(7)
+    load_checkpoint(path, expected_config=tiny_cfg, device="cpu")
+    assert torch.equal(torch.rand(4), want)
+
+
 def test_config_mismatch_names_fields(tmp_path, trained_tiny, tiny_cfg):
     path = tmp_path / "det.pt"
     save_checkpoint(path, trained_tiny, tiny_cfg)
