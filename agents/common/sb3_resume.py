@@ -24,7 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from agents.common import sidecar
 from agents.common.envs import GEN1
@@ -246,4 +246,4 @@ class RestoreLogger(BaseCallback):
         return True
 
 
-__all__ = ["RecordDraw", "RestoreLogger", "SaveLoop", "load", "paths", "restore_logger", "CheckpointCallback"]
+__all__ = ["RecordDraw", "RestoreLogger", "SaveLoop", "load", "paths", "restore_logger"]
