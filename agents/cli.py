@@ -112,6 +112,13 @@ def _add_kb(sub: argparse._SubParsersAction) -> None:
     kb.set_defaults(func=commands.cmd_kb)
 
 
+def _add_machine(sub: argparse._SubParsersAction) -> None:
+    mac = sub.add_parser(
+        "machine", help="what results' bits depend on here: CPU, torch's kernels, library releases"
+    )
+    mac.set_defaults(func=commands.cmd_machine)
+
+
 def _add_experiments(sub: argparse._SubParsersAction) -> None:
     gen = sub.add_parser(
         "generic", help="generic detector (generation 1) vs the classical baseline on the 8 datasets"
@@ -207,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcd", description="Lifelong change detection.")
     _global_args(parser)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_sim, _add_kb, _add_experiments, _add_run, _add_train, _add_compare):
+    for add in (_add_sim, _add_kb, _add_experiments, _add_run, _add_train, _add_compare, _add_machine):
         add(sub)
     return parser
 
@@ -226,7 +233,7 @@ def _saved(args: argparse.Namespace) -> str:
         return f"the checkpoints written so far are in {where}; no model was saved"
     if args.command == "sim":
         return f"{out} is incomplete: rerun with --overwrite"
-    if args.command == "kb":
+    if args.command in ("kb", "machine"):
         return "nothing was changed"
     return f"generation-1 detectors trained so far are cached in {cache}"
 

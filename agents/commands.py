@@ -115,6 +115,18 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_machine(args: argparse.Namespace) -> int:
+    """``lcd machine``: this machine as records name it (:func:`lcd.machine.machine`), with its short id."""
+    from lcd.machine import AVX2_KERNELS, machine, machine_id
+
+    print(json.dumps({"id": machine_id(), **machine()}, indent=1))
+    if machine()["kernels"] != "AVX2" and machine()["cpu"].endswith("avx512f)"):
+        pins = " ".join(f"{k}={v}" for k, v in AVX2_KERNELS.items())
+        print(f"torch runs its AVX-512 kernels here; the AVX2 kernels of the benchmark's records (the Makefile "
+              f"sets them): export {pins}", file=sys.stderr)  # fmt: skip
+    return 0
+
+
 def cmd_kb(args: argparse.Namespace) -> int:
     from lcd.kb import info, verify
 

@@ -80,3 +80,13 @@ def test_lcd_compare_warm_only_trains_each_rooms_generation_1_once_and_runs_no_e
     assert not out.exists()
     assert main(args) == 0  # from the cache: not trained again
     assert pt.stat().st_mtime_ns == stamp and list(cache.glob("gen1-*.pt")) == [pt]
+
+
+def test_lcd_machine_prints_this_machine_as_records_name_it(capsys):
+    import json
+
+    from lcd.machine import machine, machine_id
+
+    assert main(["machine"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == {"id": machine_id(), **machine()}
