@@ -380,6 +380,13 @@ def table_markdown(summary: dict[str, Any]) -> str:
     if any(not math.isnan(v) for v in agree.values()):
         lines += ["", "Validation against test (Spearman's rho over the policies of one dataset and seed, mean): "
                   + ", ".join(f"validation {'AP' if k == PRIMARY_SCORE else 'F'} {_c(v, '.2f')}" for k, v in agree.items())]  # fmt: skip
+    if len(summary.get("machines", [])) > 1:  # each cluster whole on one (records.check_one_machine)
+        lines += ["", "Machines (each cluster's episodes all on one):", ""]
+        for m in summary["machines"]:
+            name = "not named (records older than the field)" if m["machine"] is None else (
+                f"{m['machine']['cpu']}, torch kernels {m['machine']['kernels']}, OpenCV "
+                f"{m['machine']['libraries'].get('opencv-python-headless', '?')}")  # fmt: skip
+            lines.append(f"- {name}: {len(m['clusters'])} clusters ({', '.join(m['clusters'])})")
     if summary["checks"]:
         lines += ["", "| check | measured | holds |", "|---|---|---|"]
         lines += [f"| {c['check']} | {c['measured']} | {_HOLDS[c['holds']]} |" for c in summary["checks"]]

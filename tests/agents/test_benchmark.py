@@ -354,3 +354,14 @@ def test_the_summary_names_each_machine_with_the_clusters_it_ran():
             {**_record("CR-1", 2, "paper", 0.3), "machine": a}]  # fmt: skip
     assert machines(recs) == [{"machine": None, "clusters": ["LR seed 1"]},
                               {"machine": a, "clusters": ["CS seed 2", "CR seed 2"]}]  # fmt: skip
+    b = {**a, "libraries": {"opencv-python-headless": "5.1.0.95"}}
+    recs = [{**r, "machine": b} if r["seed"] == 913 else r for r in _benchmark(np.random.default_rng(0))]
+    text = table_markdown(evaluate(recs))
+    assert (
+        "- not named (records older than the field): 8 clusters (CS seed 911, CS seed 912, LR seed 911"
+        in text
+    )
+    assert (
+        "- AuthenticAMD family 26 model 2, torch kernels AVX2, OpenCV 5.1.0.95: 4 clusters (CS seed 913, "
+        in text
+    )
