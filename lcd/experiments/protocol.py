@@ -224,6 +224,30 @@ def load_records(out: Path) -> list[dict[str, Any]]:
     return [{**r, "policy": current_name(r["policy"])} for r in recs]
 
 
+def check_one_machine(out: Path, todo: Sequence[Episode]) -> None:
+    """``ValueError`` when an episode to run joins a cluster (room and seed) whose records in ``out`` ran on
+    another machine (:func:`lcd.machine.machine`; a record older than the field names none): a cluster's
+    episodes are paired on one machine, whose bits the episodes after generation 1 depend on."""
+    here = machine()
+    rooms = {(ep.kind, ep.seed) for ep in todo}
+    for path in sorted((out / "records").glob("*.json")) if rooms else []:
+        rec = json.loads(path.read_text())
+        if (rec.get("workspace"), rec.get("seed")) in rooms and rec.get("machine") != here:
+            other = rec.get("machine")
+            what = (
+                "names no machine (written before records named theirs)"
+                if other is None
+                else (
+                    "ran on "
+                    + ", ".join(f"{k} {other.get(k)!r}" for k in sorted(here) if other.get(k) != here[k])
+                )
+            )
+            raise ValueError(
+                f"{path} (room {rec['workspace']}, seed {rec['seed']}) {what}, not this machine's; a cluster's "
+                "episodes run whole on one machine: finish it there, or move its records away to rerun it here"
+            )
+
+
 def _done(out: Path, ep: Episode) -> bool:
     """Whether ``ep``'s record exists, under its name or the one its policy had before (``RENAMED``)."""
     return _store(out).find(ep) is not None
@@ -363,6 +387,10 @@ def main(argv: Sequence[str] | None = None) -> int:
            for v, ov in variants.items() for pol in policies]  # fmt: skip
     store = _store(args.out)
     todo = store.split(eps)[1]
+    try:
+        check_one_machine(args.out, todo)
+    except ValueError as exc:
+        p.error(str(exc))
     print(f"{len(eps)} episodes, {len(todo)} to run", flush=True)
     work = partial(episode_record, out=args.out, cache=args.cache, commit=_commit())
     for _, rec in store.run(todo, work, ProcessPool(args.jobs, "spawn")):  # each record written as it ends

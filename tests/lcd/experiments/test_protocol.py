@@ -114,3 +114,27 @@ def test_several_validation_drives_score_each_and_name_the_episode(tmp_path, cap
         assert all(
             0.0 <= v[k] <= 1.0 for v in gen["validation_each"] for k in ("f_score", "average_precision")
         )
+
+
+def test_an_episode_joining_a_cluster_begun_on_another_machine_is_refused(tmp_path, capsys):
+    from lcd.experiments.protocol import Episode, check_one_machine
+    from lcd.machine import machine
+
+    (tmp_path / "records").mkdir()
+    begun = {"workspace": "living_room", "seed": 0, "machine": {**machine(), "cpu": "another CPU"}}
+    (tmp_path / "records" / "LR-1_seed0_v1_paper.json").write_text(json.dumps(begun))
+    argv = [str(tmp_path), "--preset", "tiny", "--datasets", "LR-2", "--seeds", "0", "--policies", "paper"]
+    with pytest.raises(SystemExit):
+        main(argv)
+    err = capsys.readouterr().err
+    assert "LR-1_seed0_v1_paper.json (room living_room, seed 0) ran on cpu 'another CPU'" in err
+    assert "a cluster's episodes run whole on one machine" in err
+    ep = Episode("living_room", 2, 0, "v1", (), "paper", 1, "tiny")
+    (tmp_path / "records" / "LR-1_seed0_v1_paper.json").write_text(json.dumps({**begun, "machine": None}))
+    with pytest.raises(ValueError, match="names no machine"):
+        check_one_machine(tmp_path, [ep])
+    (tmp_path / "records" / "LR-1_seed0_v1_paper.json").write_text(
+        json.dumps({**begun, "machine": machine()})
+    )
+    check_one_machine(tmp_path, [ep])  # this machine's cluster: goes on
+    check_one_machine(tmp_path, [Episode("corridor", 1, 0, "v1", (), "paper", 1, "tiny")])  # another room
