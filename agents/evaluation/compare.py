@@ -27,7 +27,7 @@ import numpy as np
 
 from agents.evaluation.backends import Backend, Episodes, executor, warm_generation1
 from agents.evaluation.load import check_learned
-from agents.evaluation.stats import EXACT_MAX, compare_to_reference
+from agents.evaluation.stats import EXACT_MAX, cluster_of, compare_to_reference
 from lcd.experiments.harness import RecordStore, write_record
 
 
@@ -84,6 +84,35 @@ def provenance(spec: EpisodeSpec, env_kwargs: dict[str, Any], threads: int) -> d
     return json.loads(json.dumps(prov))  # JSON-native, as a record read back holds it
 
 
+def _room(dataset: str, seed: int) -> tuple[str, int] | None:
+    """The cluster of a simulated dataset's episode; None for a folder dataset (its own name, no group)."""
+    try:
+        return cluster_of(dataset, seed)
+    except ValueError:
+        return None
+
+
+def check_one_machine(out: Path, todo: Sequence[tuple[str, str, int]]) -> None:
+    """``ValueError`` when an episode to run would join a cluster (room and seed) whose episodes under ``out``
+    ran on another machine (``provenance["machine"]``; none in records older than the field): the report pairs
+    a cluster's episodes on one machine (:func:`agents.evaluation.report.read_records` refuses two)."""
+    from lcd.machine import machine
+
+    here, rooms = machine(), {_room(d, s) for _, d, s in todo} - {None}
+    for path in sorted((out / "episodes").glob("*/*/seed*.json")) if rooms else []:
+        seed = path.stem.removeprefix("seed")
+        room = _room(path.parent.name, int(seed)) if seed.isdigit() else None
+        if room is not None and room in rooms:
+            other = (json.loads(path.read_text()).get("provenance") or {}).get("machine")
+            if other != here:
+                what = "names no machine" if other is None else "ran on " + ", ".join(
+                    f"{k} {other.get(k)!r}" for k in sorted(here) if other.get(k) != here[k])  # fmt: skip
+                raise ValueError(
+                    f"{path} (room {room[0]}, seed {room[1]}) {what}, not this machine's; a cluster's episodes "
+                    "run whole on one machine: finish it there, or move its episodes away to rerun it here"
+                )
+
+
 def run_specs(
     specs: Sequence[EpisodeSpec],
     out: Path,
@@ -108,6 +137,7 @@ def run_specs(
         noun="episode", hint="delete it to rerun, or write the comparison to another --out",
     )  # fmt: skip
     records, todo = store.split(units)
+    check_one_machine(out, todo)
     unproven = [EpisodeSpec(*u).path(out) for u, rec in records.items() if rec.get("provenance") is None]
     if unproven:
         warnings.warn(

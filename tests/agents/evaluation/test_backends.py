@@ -141,3 +141,31 @@ def test_generation1_is_trained_once_per_room_before_parallel_episodes(inprocess
     assert {n: stamps[n] for n in before} == before  # the living room's: found, not retrained
     assert warm_generation1(specs, {**kw, "cache_dir": str(cache)}, progress=False) == 2
     assert {f.name: f.stat().st_mtime_ns for f in cache.glob("gen1-*.pt")} == stamps  # found, not retrained
+
+
+def test_an_episode_joining_a_cluster_begun_on_another_machine_is_refused_before_any_work(tmp_path):
+    import json
+
+    from agents.evaluation.compare import check_one_machine
+    from lcd.machine import machine
+
+    begun = EpisodeSpec("paper", "LR-1", 0).path(tmp_path)
+    begun.parent.mkdir(parents=True)
+    rec = {
+        "agent": "paper",
+        "dataset": "LR-1",
+        "seed": 0,
+        "provenance": {"machine": {**machine(), "cpu": "other"}},
+    }
+    begun.write_text(json.dumps(rec))
+    with pytest.raises(
+        ValueError, match=r"seed0.json \(room LR, seed 0\) ran on cpu 'other', not this machine's"
+    ):
+        run_specs([EpisodeSpec("random:0.5", "LR-2", 0)], tmp_path, {"id": "LCD-Tiny-v0", "rounds": 1})
+    assert not EpisodeSpec("random:0.5", "LR-2", 0).path(tmp_path).exists()
+    begun.write_text(json.dumps({**rec, "provenance": {}}))
+    with pytest.raises(ValueError, match="names no machine"):
+        check_one_machine(tmp_path, [("random:0.5", "LR-2", 0)])
+    check_one_machine(tmp_path, [("random:0.5", "CR-1", 0), ("paper", "my-room", 0), ("paper", "kitchen", 0)])
+    begun.write_text(json.dumps({**rec, "provenance": {"machine": machine()}}))
+    check_one_machine(tmp_path, [("random:0.5", "LR-2", 0)])
