@@ -65,6 +65,26 @@ def save_state(
     return save_torch_atomic(state_path(args.out), state)
 
 
+def read_state(path: Path, args: Any, key: str, what: str) -> dict[str, Any]:
+    """The loop state in ``path`` (read with ``weights_only``: tensors and plain values only), saved by a run
+    with ``args``' fixed arguments; ``ValueError`` naming the file when it is unreadable, has no ``args`` or
+    ``key`` (it is not ``what``), or names the arguments that differ."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 (a damaged file, whatever torch raises)
+        raise ValueError(f"{path}: not a readable loop state ({type(exc).__name__}: {exc})") from None
+    if not isinstance(state, dict) or "args" not in state or key not in state:
+        raise ValueError(f"{path}: not {what}")
+    want, have = state["args"], _fixed_args(args)
+    if want != have:
+        keys = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
+        diff = "; ".join(f"{k}: {have.get(k)!r} here, {want.get(k)!r} there" for k in keys)
+        raise ValueError(
+            f"{path} was saved by a run with other arguments ({diff}); resume with the same ones"
+        )
+    return state
+
+
 def load_state(args: Any) -> dict[str, Any] | None:
     """The state to resume from: None without ``args.resume`` or where none was saved (said on stderr).
 
@@ -77,19 +97,7 @@ def load_state(args: Any) -> dict[str, Any] | None:
         print(f"--resume: no {path} yet (saved every --checkpoint-freq steps): training from the start",
               file=sys.stderr)  # fmt: skip
         return None
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)  # tensors and plain values only
-    except Exception as exc:  # noqa: BLE001 (a damaged file, whatever torch raises)
-        raise ValueError(f"{path}: not a readable loop state ({type(exc).__name__}: {exc})") from None
-    if not isinstance(state, dict) or "args" not in state or "run" not in state:
-        raise ValueError(f"{path}: not a loop state (no args or run)")
-    want, have = state["args"], _fixed_args(args)
-    if want != have:
-        keys = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
-        diff = "; ".join(f"{k}: {have.get(k)!r} here, {want.get(k)!r} there" for k in keys)
-        raise ValueError(
-            f"{path} was saved by a run with other arguments ({diff}); resume with the same ones"
-        )
+    state = read_state(path, args, "run", "a loop state (no args or run)")
     if state["run"]["steps"] > args.timesteps:
         raise ValueError(
             f"{path} is at step {state['run']['steps']}, past --timesteps {args.timesteps}: resume with at least that many"

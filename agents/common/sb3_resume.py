@@ -28,7 +28,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from agents.common import sidecar
 from agents.common.envs import GEN1
-from agents.common.resume import _fixed_args
+from agents.common.resume import _fixed_args, read_state
 from lcd.atomic import save_torch_atomic
 
 ZIP, STATE = "resume.zip", "resume.pt"
@@ -161,19 +161,7 @@ def load(
         print(f"--resume: no {state_path} yet (saved every --checkpoint-freq steps): training from the start",
               file=sys.stderr)  # fmt: skip
         return None
-    try:
-        state = torch.load(state_path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 (a damaged file, whatever torch raises)
-        raise ValueError(f"{state_path}: not a readable loop state ({type(exc).__name__}: {exc})") from None
-    if not isinstance(state, dict) or "args" not in state or "torch_rng" not in state:
-        raise ValueError(f"{state_path}: not a PPO loop state (no args or generators)")
-    want, have = state["args"], _fixed_args(args)
-    if want != have:
-        keys = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
-        diff = "; ".join(f"{k}: {have.get(k)!r} here, {want.get(k)!r} there" for k in keys)
-        raise ValueError(
-            f"{state_path} was saved by a run with other arguments ({diff}); resume with the same ones"
-        )
+    state = read_state(state_path, args, "torch_rng", "a PPO loop state (no args or generators)")
     model = algo.load(zip_path, env=env, device="cpu", force_reset=False, **kwargs)
     if model.num_timesteps > args.timesteps:
         raise ValueError(
