@@ -36,7 +36,7 @@ import numpy as np
 
 from agents.benchmark_groups import group_lines, paper_by_group
 from agents.benchmark_records import admission_precision as _precision
-from agents.benchmark_records import read_protocol_records
+from agents.benchmark_records import machine_lines, machines, read_protocol_records
 from agents.benchmark_records import record_score as _test
 from agents.benchmark_validation import SETTINGS, agreement
 from agents.evaluation.stats import bootstrap_ci, cluster_differences, cluster_of, holm, sign_flip_p
@@ -302,21 +302,6 @@ def evaluate(records: Sequence[dict[str, Any]], variant: str = "v1", seed: int =
     return summary
 
 
-def machines(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The machines the records ran on (``machine``; ``None`` for records older than the field), each with the
-    clusters ("LR seed 921") it ran, in order of first appearance."""
-    out: dict[str, dict[str, Any]] = {}
-    for r in records:
-        m = r.get("machine")
-        key = json.dumps(m, sort_keys=True)
-        entry = out.setdefault(key, {"machine": m, "clusters": []})
-        code, seed = cluster_of(str(r["dataset"]), int(r["seed"]))
-        name = f"{code} seed {seed}"
-        if name not in entry["clusters"]:
-            entry["clusters"].append(name)
-    return list(out.values())
-
-
 _NAMES = {"average_precision": "test pixel AP", "f_score": "test F at 0.5"}
 
 
@@ -380,13 +365,7 @@ def table_markdown(summary: dict[str, Any]) -> str:
     if any(not math.isnan(v) for v in agree.values()):
         lines += ["", "Validation against test (Spearman's rho over the policies of one dataset and seed, mean): "
                   + ", ".join(f"validation {'AP' if k == PRIMARY_SCORE else 'F'} {_c(v, '.2f')}" for k, v in agree.items())]  # fmt: skip
-    if len(summary.get("machines", [])) > 1:  # each cluster whole on one (records.check_one_machine)
-        lines += ["", "Machines (each cluster's episodes all on one):", ""]
-        for m in summary["machines"]:
-            name = "not named (records older than the field)" if m["machine"] is None else (
-                f"{m['machine']['cpu']}, torch kernels {m['machine']['kernels']}, OpenCV "
-                f"{m['machine']['libraries'].get('opencv-python-headless', '?')}")  # fmt: skip
-            lines.append(f"- {name}: {len(m['clusters'])} clusters ({', '.join(m['clusters'])})")
+    lines += machine_lines(summary)
     if summary["checks"]:
         lines += ["", "| check | measured | holds |", "|---|---|---|"]
         lines += [f"| {c['check']} | {c['measured']} | {_HOLDS[c['holds']]} |" for c in summary["checks"]]
