@@ -33,7 +33,7 @@ demo: $(STAMP)
 	@echo "demo: the living room's generation 1 (6-9 min on 2 cores the first time, then cached in runs/cache), then 4 five-drive episodes, 2 at a time"
 	$(VENV)/bin/lcd compare --protocol v2 --preset quick --datasets LR-1 --seeds 2 --agents $(DEMO_AGENTS) \
 		--backend pool --workers 2 --episode-threads 1 --cache runs/cache --out runs/demo
-	@echo "The benchmark's evaluation (24 clusters, about 7 core-hours here): results/agents-v2/commands.sh"
+	@echo "The learned agents' evaluation (24 clusters, 288 episodes): results/agents-v2/commands.sh"
 
 # The lifelong benchmark's learned agents (LCD-v2, quick preset, 5 drives an episode), trained on the
 # development seeds 0 and 1 of the four workspace kinds (8 rooms; never an evaluation seed: 911-913, 921-926), each
