@@ -36,9 +36,10 @@ import numpy as np
 
 from agents.benchmark_groups import group_lines, paper_by_group
 from agents.benchmark_records import admission_precision as _precision
-from agents.benchmark_records import machine_lines, machines, read_protocol_records
+from agents.benchmark_records import read_protocol_records
 from agents.benchmark_records import record_score as _test
 from agents.benchmark_validation import SETTINGS, agreement
+from agents.evaluation.machines import machine_lines, machines
 from agents.evaluation.stats import bootstrap_ci, cluster_differences, cluster_of, holm, sign_flip_p
 from lcd_env.benchmark import PRIMARY_SCORE, SECONDARY_SCORE
 

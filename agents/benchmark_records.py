@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -16,8 +15,6 @@ __all__ = [
     "admission_precision",
     "check_one_generation1",
     "check_one_machine",
-    "machine_lines",
-    "machines",
     "check_one_setting",
     "read_protocol_records",
     "record_score",
@@ -134,31 +131,3 @@ def admission_precision(rec: dict[str, Any]) -> float:
     candidates that overlap real change (a drive of 1 admission weighs as one of 22); NaN without drives."""
     real = [g["admitted_real"] for g in rec["generations"][1:] if g.get("admitted_real") is not None]
     return 100.0 * float(np.mean(real)) if real else math.nan
-
-
-def machines(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The machines the records ran on (``machine``; ``None`` for records older than the field), each with the
-    clusters ("LR seed 921") it ran, in order of first appearance."""
-    out: dict[str, dict[str, Any]] = {}
-    for r in records:
-        m = r.get("machine")
-        key = json.dumps(m, sort_keys=True)
-        entry = out.setdefault(key, {"machine": m, "clusters": []})
-        code, seed = cluster_of(str(r["dataset"]), int(r["seed"]))
-        name = f"{code} seed {seed}"
-        if name not in entry["clusters"]:
-            entry["clusters"].append(name)
-    return list(out.values())
-
-
-def machine_lines(summary: dict[str, Any]) -> list[str]:
-    """table.md's list of the machines and their clusters, where the records ran on more than one."""
-    if len(summary.get("machines", [])) < 2:
-        return []
-    lines = ["", "Machines (each cluster's episodes all on one):", ""]
-    for m in summary["machines"]:
-        name = "not named (records older than the field)" if m["machine"] is None else (
-            f"{m['machine']['cpu']}, torch kernels {m['machine']['kernels']}, OpenCV "
-            f"{m['machine']['libraries'].get('opencv-python-headless', '?')}")  # fmt: skip
-        lines.append(f"- {name}: {len(m['clusters'])} clusters ({', '.join(m['clusters'])})")
-    return lines

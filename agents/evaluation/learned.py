@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.evaluation.machines import machine_lines, machines, provenance_machine
 from agents.evaluation.stats import EpisodeKey, cluster_differences, cluster_of, gap_share, t_interval
 
 __all__ = ["SCORES", "default_score", "extend", "families", "is_learned", "markdown", "protocol_of"]
@@ -173,6 +174,8 @@ def extend(
         rows = admissions(records)
         if rows:
             summary["admissions"] = rows
+    if len(ran_on := machines(records, provenance_machine)) > 1:  # listed only where there are several
+        summary["machines"] = ran_on
     if control is not None:
         if control == ref:
             raise ValueError(f"the gap share's control {control!r} is the reference: name another agent")
@@ -250,4 +253,4 @@ def markdown(summary: Mapping[str, Any]) -> list[str]:
         lines += _gap_markdown(summary)
     if summary.get("admissions"):
         lines += admissions_markdown(summary["admissions"])
-    return lines
+    return lines + machine_lines(dict(summary))

@@ -346,7 +346,7 @@ def test_the_paper_against_generation_1_per_object_group(rng):
 
 
 def test_the_summary_names_each_machine_with_the_clusters_it_ran():
-    from agents.benchmark_records import machines
+    from agents.evaluation.machines import machines
 
     a = {"cpu": "AuthenticAMD family 26 model 2", "kernels": "AVX2"}
     recs = [_record("LR-1", 1, "paper", 0.3), _record("LR-2", 1, "paper", 0.3),

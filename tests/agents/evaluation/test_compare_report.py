@@ -263,3 +263,27 @@ def test_folders_that_ran_different_envs_are_refused_the_noise_floor_salt_aside(
         with pytest.raises(ValueError, match="ran different envs") as err:
             read_records([tmp_path / "a", tmp_path / name])
         assert str(bad) in str(err.value) and what in str(err.value), str(err.value)
+
+
+def test_the_table_lists_the_machines_where_the_clusters_ran_on_more_than_one(tmp_path):
+    from agents.evaluation.compare import table_markdown
+
+    records = _write(tmp_path)
+    b = {
+        "cpu": "AuthenticAMD family 26 model 2",
+        "kernels": "AVX2",
+        "libraries": {"opencv-python-headless": "5.1"},
+    }
+    for r in records:
+        if r["seed"] == 2:
+            r["provenance"] = {**(r.get("provenance") or {}), "machine": b}
+    text = table_markdown(summarise(records))
+    assert (
+        "- not named (records older than the field): 4 clusters (LR seed 0, LR seed 1, CR seed 0, CR seed 1)"
+        in text
+    )
+    assert (
+        "- AuthenticAMD family 26 model 2, torch kernels AVX2, OpenCV 5.1: 2 clusters (LR seed 2, CR seed 2)"
+        in text
+    )
+    assert "Machines" not in table_markdown(summarise([r for r in records if r["seed"] != 2]))
