@@ -155,9 +155,10 @@ def test_test_scores_and_a_set_of_folds(toy_runs, tmp_path):
     for r, extra in zip(runs, (0.0, 1.0)):  # one process: the later sidecar 1 s later, its clock 1 s longer
         r.meta.update(created=meta["created"], wall_seconds=wall + extra, cpu_seconds=cpu + extra)
     runs[1].meta["created"] = _later(meta["created"], 1)
-    assert curves.clock(runs) == (wall + 1.0, cpu + 1.0)
+    assert curves.clock(runs) == pytest.approx((wall + 1.0, cpu + 1.0))
     runs[1].meta["created"] = _later(meta["created"], 60)  # started a minute later: another run
-    assert curves.clock(runs) == (2 * wall + 1.0, 2 * cpu + 1.0)
+    # a sum of two measured times: (x) + (x + 1) need not round as 2x + 1 does
+    assert curves.clock(runs) == pytest.approx((2 * wall + 1.0, 2 * cpu + 1.0))
 
 
 def _later(created: str, seconds: int) -> str:
