@@ -40,6 +40,7 @@ class RecordDraw(gym.Wrapper[Any, Any, Any, Any]):
     def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env)
         self.draw_before: dict[str, Any] | None = None
+        self.first_seed: int | None = None  # the seed of a seeded reset (SB3's first)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
         if seed is None:  # a seeded reset reseeds the draw itself (SB3's first reset)
@@ -107,7 +108,7 @@ class SaveLoop(BaseCallback):
             "numpy_rng": _numpy_state(),
             "python_rng": random.getstate(),
             "draw_before": draw.draw_before,
-            "first_seed": getattr(draw, "first_seed", None),
+            "first_seed": draw.first_seed,
             "monitor": {"returns": list(map(float, monitor.episode_returns)),
                         "lengths": list(map(int, monitor.episode_lengths)),
                         "times": list(map(float, monitor.episode_times)), "total_steps": int(monitor.total_steps)},
